@@ -1,0 +1,13 @@
+# The Python module linktrack._core: thin pybind11 bindings over linktrack::core.
+find_package(Python 3.8 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG REQUIRED)
+file(GLOB LINKTRACK_BINDINGS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp)
+pybind11_add_module(_core MODULE ${LINKTRACK_BINDINGS})
+target_link_libraries(_core PRIVATE linktrack::core)
+target_compile_options(_core PRIVATE -Wall)
+if(SKBUILD)
+  install(TARGETS _core LIBRARY DESTINATION linktrack)
+else()
+  # Plain CMake builds place the module beside the sources' package copy.
+  set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/linktrack)
+endif()

@@ -1,0 +1,26 @@
+"""linktrack: the pose of every link of a multi-link arm from one moving camera.
+
+The C++ core (``linktrack._core``) holds the data model, the Vulkan template
+engine and the tracker; this package re-exports it and adds the scripting
+layer (evaluation, synthetic sequences, the command line).
+
+Shapes: poses are ``(4, 4)`` float64 arrays ``T_a_b`` (maps frame-b points into
+frame a); several poses are ``(n, 4, 4)``. Images are ``(H, W, 3)`` uint8 RGB.
+"""
+from ._core import (  # noqa: F401
+    Arm,
+    Camera,
+    DeviceError,
+    Error,
+    Joint,
+    Link,
+    Mesh,
+    Sequence,
+    read_tracking_output,
+    read_tum,
+    vulkan_devices,
+    vulkan_selftest,
+    write_tum,
+)
+
+__version__ = "0.1.0"

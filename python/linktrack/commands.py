@@ -1,0 +1,9 @@
+"""Registers the sub-commands that live in their own modules."""
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from . import demo
+    demo.register(sub)

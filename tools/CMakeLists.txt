@@ -1,0 +1,1 @@
+# C++ tools: the onboard example lives here once the tracker exists.
