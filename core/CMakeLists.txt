@@ -1,17 +1,6 @@
-add_library(linktrack_core
-  src/pose.cpp
-  src/json_util.cpp
-  src/mesh.cpp
-  src/arm.cpp
-  src/camera.cpp
-  src/tum.cpp
-  src/sequence.cpp
-  src/vk/context.cpp
-  src/vk/buffer.cpp
-  src/vk/pipeline.cpp
-  src/vk/commands.cpp
-  src/vk/selftest.cpp
-)
+# One concept per file under src/ (vk/: the Vulkan layer, cpu/: reference kernels).
+file(GLOB_RECURSE LINKTRACK_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(linktrack_core ${LINKTRACK_CORE_SOURCES})
 add_library(linktrack::core ALIAS linktrack_core)
 target_include_directories(linktrack_core
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>

@@ -1,7 +1,6 @@
 # Every compute shader of the library; see README.md here for their bindings.
+file(GLOB LINKTRACK_SHADERS CONFIGURE_DEPENDS RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*.comp)
+file(GLOB LINKTRACK_SHADER_INCLUDES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.glsl)
 linktrack_add_shaders(TARGET linktrack_shaders
-  SOURCES
-    add_arrays.comp
-  DEPENDS
-    ${CMAKE_CURRENT_SOURCE_DIR}/common/layout.glsl
-)
+  SOURCES ${LINKTRACK_SHADERS}
+  DEPENDS ${LINKTRACK_SHADER_INCLUDES})

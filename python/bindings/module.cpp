@@ -15,9 +15,9 @@ PYBIND11_MODULE(_core, m) {
     } catch (const linktrack::FileError& e) {
       PyErr_SetString(PyExc_FileNotFoundError, e.what());
     } catch (const linktrack::DeviceError& e) {
-      device_error(e.what());
+      PyErr_SetString(device_error.ptr(), e.what());
     } catch (const linktrack::Error& e) {
-      error(e.what());
+      PyErr_SetString(error.ptr(), e.what());
     }
   });
   linktrack::py_bind::bind_geometry(m);
