@@ -1,0 +1,107 @@
+// The template engine (method steps 6-10 and 12): for every link and every
+// pose hypothesis T_cam_link, the link's visible contours are sampled into a
+// template and scored against the image's distance transform (truncated
+// chamfer). On a Vulkan device all links and all hypotheses are scored in one
+// submission (shaders/engine_score.comp, then engine_best.comp picks each
+// link's best template); device "cpu" runs the plain C++ reference.
+//
+//   TemplateEngine engine(arm, camera, {});            // default Vulkan device
+//   ScoreResult r = engine.score(distance, hypotheses); // [link][h] T_cam_link
+//   int h = r.best[link];                               // -1: no template won
+//
+// Scores per template: `samples` (samples inside the image and not hidden by
+// another link), `inliers` (samples whose distance is at most inlier_px),
+// `mean_distance` (mean over the inliers; inlier_px when there are none) and
+// `score` (the truncated chamfer distance: mean of min(d, inlier_px) over the
+// samples; inlier_px when there are none). A template with fewer than
+// min_inliers inliers cannot win; the lowest score wins (ties: lowest index).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "linktrack/arm.h"
+#include "linktrack/camera.h"
+#include "linktrack/contours.h"
+#include "linktrack/pose.h"
+
+namespace linktrack {
+
+struct EngineParams {
+  ContourParams contour;
+  double inlier_px = 8.0;  // L: samples farther than this from an edge are outliers
+  int min_inliers = 15;    // M: fewer inliers and a template cannot win
+  // Occlusion by the other links (step 7, beyond the patent): drop a sample
+  // when the depth image of the arm at its predicted poses shows another link
+  // in front of it by more than this margin.
+  double occlusion_margin_m = 0.004;
+  int threads = 0;  // CPU reference: worker threads (0 = all cores)
+};
+
+struct EngineTimings {
+  double upload_ms = 0, dispatch_ms = 0, readback_ms = 0, total_ms = 0;
+};
+
+struct ScoreResult {
+  int num_links = 0, num_hypotheses = 0;  // num_hypotheses: the largest N of any link
+  // [link * num_hypotheses + h]; entries past a link's own N are zero / inlier_px.
+  std::vector<int> samples, inliers;
+  std::vector<float> mean_distance, score;
+  std::vector<int> best;  // per link, -1 when no template has min_inliers inliers
+  EngineTimings timings;
+  long long total_samples() const;
+};
+
+// Depth and label image of the arm at its predicted poses, for the occlusion test.
+struct OcclusionImage {
+  cv::Mat depth;  // CV_32F camera z (metres), +inf where no link
+  cv::Mat label;  // CV_32S link index, -1 where no link
+};
+
+class ScoringBackend;
+
+class TemplateEngine {
+ public:
+  // device: "" = the default Vulkan device, a device name (part of it), or "cpu".
+  TemplateEngine(const Arm& arm, const Camera& camera, const EngineParams& params = {},
+                 const std::string& device = "");
+  ~TemplateEngine();
+  TemplateEngine(TemplateEngine&&) noexcept;
+  TemplateEngine& operator=(TemplateEngine&&) noexcept;
+
+  const std::string& device_name() const;
+  bool on_device() const;
+  const EngineParams& params() const { return params_; }
+  int num_links() const { return static_cast<int>(tables_.size()); }
+  const Camera& camera() const { return camera_; }
+
+  // distance: CV_32F image of the camera's size, pixels. hypotheses[link]:
+  // that link's T_cam_link hypotheses (each link needs at least one).
+  // occlusion: optional depth/label image of the arm at its predicted poses.
+  ScoreResult score(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
+                    const OcclusionImage* occlusion = nullptr);
+
+  // Every template's samples (CPU): [link][h].
+  std::vector<std::vector<std::vector<ContourSample>>> templates(
+      const std::vector<std::vector<Pose>>& hypotheses) const;
+  std::vector<ContourSample> make_template(int link, const Pose& T_cam_link) const;
+
+  // The packed segment table of a link (as uploaded to the device).
+  const ContourTable& contour_table(int link) const { return tables_[link]; }
+
+ private:
+  void check_inputs(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
+                    const OcclusionImage* occlusion) const;
+
+  Camera camera_;
+  EngineParams params_;
+  std::vector<ContourTable> tables_;
+  std::vector<std::shared_ptr<const Mesh>> meshes_;
+  std::unique_ptr<ScoringBackend> backend_;
+  std::string device_;
+};
+
+}  // namespace linktrack

@@ -1,0 +1,63 @@
+#include "linktrack/contours.h"
+
+namespace linktrack {
+
+ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
+  const auto& segs = mesh.segments();
+  const auto& tris = mesh.triangles();
+  const auto& V = mesh.vertices();
+  ContourTable table;
+  table.segments.resize(segs.size());
+  for (size_t i = 0; i < segs.size(); ++i) {
+    const Segment& s = segs[i];
+    PackedSegment& p = table.segments[i];
+    for (int k = 0; k < 3; ++k) {
+      p.p0[k] = V[s.v0][k];
+      p.p1[k] = V[s.v1][k];
+      p.n0[k] = s.n0[k];
+      p.n1[k] = s.n1[k];
+    }
+    // Plane offsets through a vertex of each face.
+    p.d0 = s.n0.dot(V[tris[s.f0].v[0]]);
+    p.d1 = s.f1 >= 0 ? s.n1.dot(V[tris[s.f1].v[0]]) : p.d0;
+    p.v0 = static_cast<uint32_t>(s.v0);
+    p.v1 = static_cast<uint32_t>(s.v1);
+    if (s.face_count != 2 || s.dihedral_deg > crease_deg) p.v1 |= kSegmentCrease;
+  }
+  // Segments at each vertex, ascending (counting sort into CSR).
+  table.vertex_offsets.assign(V.size() + 1, 0u);
+  for (const Segment& s : segs) ++table.vertex_offsets[s.v0 + 1], ++table.vertex_offsets[s.v1 + 1];
+  for (size_t v = 0; v < V.size(); ++v) table.vertex_offsets[v + 1] += table.vertex_offsets[v];
+  table.vertex_segments.resize(2 * segs.size());
+  std::vector<uint32_t> fill(table.vertex_offsets.begin(), table.vertex_offsets.end() - 1);
+  for (size_t i = 0; i < segs.size(); ++i) {
+    table.vertex_segments[fill[segs[i].v0]++] = static_cast<uint32_t>(i);
+    table.vertex_segments[fill[segs[i].v1]++] = static_cast<uint32_t>(i);
+  }
+  return table;
+}
+
+PinholeF pinhole_of(const Camera& c) {
+  return {static_cast<float>(c.fx()), static_cast<float>(c.fy()), static_cast<float>(c.cx()),
+          static_cast<float>(c.cy()), static_cast<float>(c.K()(0, 1)), c.width(), c.height()};
+}
+
+PoseF pose_to_float(const Pose& T) {
+  PoseF p;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) p.r[3 * r + c] = static_cast<float>(T.linear()(r, c));
+    p.t[r] = static_cast<float>(T.translation()[r]);
+  }
+  return p;
+}
+
+std::vector<ContourSample> make_template(const ContourTable& table, const Pose& T_cam_link, const Camera& camera,
+                                         const ContourParams& params) {
+  std::vector<ContourSample> out;
+  ContourScratch scratch;
+  sample_contours(table, pose_to_float(T_cam_link), pinhole_of(camera), static_cast<float>(params.spacing_px),
+                  static_cast<float>(params.near_m), scratch, [](float, float, float) {}, &out);
+  return out;
+}
+
+}  // namespace linktrack

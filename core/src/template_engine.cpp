@@ -1,0 +1,116 @@
+#include "linktrack/template_engine.h"
+
+#include <chrono>
+
+#include "linktrack/error.h"
+#include "scoring_backend.h"
+
+namespace linktrack {
+
+long long ScoreResult::total_samples() const {
+  long long n = 0;
+  for (int s : samples) n += s;
+  return n;
+}
+
+TemplateEngine::TemplateEngine(const Arm& arm, const Camera& camera, const EngineParams& params,
+                               const std::string& device)
+    : camera_(camera), params_(params), device_(device) {
+  if (!(params.contour.spacing_px > 0)) throw FormatError("engine: spacing_px must be positive");
+  if (!(params.inlier_px > 0)) throw FormatError("engine: inlier_px (L) must be positive");
+  if (params.min_inliers < 0) throw FormatError("engine: min_inliers (M) must be >= 0");
+  for (const Link& l : arm.links()) {
+    meshes_.push_back(l.mesh);
+    tables_.push_back(pack_contour_table(*l.mesh, params.contour.crease_deg));
+  }
+  if (device == "cpu")
+    backend_ = make_cpu_backend(tables_, params.threads);
+  else
+    backend_ = make_vulkan_backend(tables_, device);
+}
+
+TemplateEngine::~TemplateEngine() = default;
+TemplateEngine::TemplateEngine(TemplateEngine&&) noexcept = default;
+TemplateEngine& TemplateEngine::operator=(TemplateEngine&&) noexcept = default;
+
+const std::string& TemplateEngine::device_name() const { return backend_->name(); }
+bool TemplateEngine::on_device() const { return backend_->on_device(); }
+
+void TemplateEngine::check_inputs(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hyps,
+                                  const OcclusionImage* occ) const {
+  const std::string size = std::to_string(camera_.width()) + "x" + std::to_string(camera_.height());
+  if (distance.type() != CV_32FC1)
+    throw FormatError("engine.score: distance image must be float32 (one channel)");
+  if (distance.cols != camera_.width() || distance.rows != camera_.height())
+    throw FormatError("engine.score: distance image is " + std::to_string(distance.cols) + "x" +
+                      std::to_string(distance.rows) + ", the camera is " + size);
+  if (static_cast<int>(hyps.size()) != num_links())
+    throw FormatError("engine.score: hypotheses for " + std::to_string(hyps.size()) + " links, the arm has " +
+                      std::to_string(num_links()));
+  for (size_t l = 0; l < hyps.size(); ++l)
+    if (hyps[l].empty()) throw FormatError("engine.score: link " + std::to_string(l) + " has no hypotheses");
+  if (occ) {
+    if (occ->depth.type() != CV_32FC1 || occ->label.type() != CV_32SC1 || occ->depth.size() != distance.size() ||
+        occ->label.size() != distance.size())
+      throw FormatError("engine.score: occlusion image must be float32 depth and int32 label of size " + size);
+  }
+}
+
+ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<std::vector<Pose>>& hyps,
+                                  const OcclusionImage* occlusion) {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_inputs(distance_in, hyps, occlusion);
+  const cv::Mat distance = distance_in.isContinuous() ? distance_in : distance_in.clone();
+  OcclusionImage occ;
+  if (occlusion) {
+    occ.depth = occlusion->depth.isContinuous() ? occlusion->depth : occlusion->depth.clone();
+    occ.label = occlusion->label.isContinuous() ? occlusion->label : occlusion->label.clone();
+  }
+  std::vector<std::vector<PoseF>> hf(hyps.size());
+  int max_n = 0;
+  for (size_t l = 0; l < hyps.size(); ++l) {
+    for (const Pose& T : hyps[l]) hf[l].push_back(pose_to_float(T));
+    max_n = std::max(max_n, static_cast<int>(hyps[l].size()));
+  }
+  ScoringInput in;
+  in.distance = &distance;
+  in.hypotheses = &hf;
+  in.occlusion = occlusion ? &occ : nullptr;
+  in.camera = pinhole_of(camera_);
+  in.spacing_px = static_cast<float>(params_.contour.spacing_px);
+  in.near_m = static_cast<float>(params_.contour.near_m);
+  in.inlier_px = static_cast<float>(params_.inlier_px);
+  in.occlusion_margin_m = static_cast<float>(params_.occlusion_margin_m);
+  in.min_inliers = params_.min_inliers;
+  in.max_hypotheses = max_n;
+
+  ScoreResult r;
+  r.num_links = num_links();
+  r.num_hypotheses = max_n;
+  const size_t n = static_cast<size_t>(r.num_links) * max_n;
+  r.samples.assign(n, 0);
+  r.inliers.assign(n, 0);
+  r.mean_distance.assign(n, in.inlier_px);
+  r.score.assign(n, in.inlier_px);
+  backend_->score(in, r);
+  r.timings.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+std::vector<ContourSample> TemplateEngine::make_template(int link, const Pose& T_cam_link) const {
+  if (link < 0 || link >= num_links()) throw FormatError("engine: no link " + std::to_string(link));
+  return linktrack::make_template(tables_[link], T_cam_link, camera_, params_.contour);
+}
+
+std::vector<std::vector<std::vector<ContourSample>>> TemplateEngine::templates(
+    const std::vector<std::vector<Pose>>& hyps) const {
+  if (static_cast<int>(hyps.size()) != num_links())
+    throw FormatError("engine.templates: hypotheses for " + std::to_string(hyps.size()) + " links, the arm has " +
+                      std::to_string(num_links()));
+  std::vector<std::vector<std::vector<ContourSample>>> out(hyps.size());
+  for (size_t l = 0; l < hyps.size(); ++l)
+    for (const Pose& T : hyps[l]) out[l].push_back(make_template(static_cast<int>(l), T));
+  return out;
+}
+
+}  // namespace linktrack

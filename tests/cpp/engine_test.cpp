@@ -1,0 +1,289 @@
+// The template engine: the sampling rule, hand-made cases with known answers,
+// and the device kernel held to the C++ reference on fresh random scenes.
+#include "linktrack/template_engine.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include "engine_fixtures.h"
+#include "linktrack/error.h"
+#include "linktrack/viewpoints.h"
+#include "test_util.h"
+
+namespace linktrack {
+namespace {
+
+// A polyline facing the camera at z = 1 as a mesh-free contour table: every
+// segment a crease (a contour when its face is front-facing); consecutive
+// segments share a vertex when `connected`.
+ContourTable polyline(const std::vector<Eigen::Vector2f>& pts_m, bool connected) {
+  ContourTable t;
+  uint32_t nv = 0;
+  for (size_t i = 0; i + 1 < pts_m.size(); ++i) {
+    PackedSegment s{};
+    s.p0[0] = pts_m[i].x(), s.p0[1] = pts_m[i].y(), s.p0[2] = 1.f;
+    s.p1[0] = pts_m[i + 1].x(), s.p1[1] = pts_m[i + 1].y(), s.p1[2] = 1.f;
+    s.n0[2] = s.n1[2] = -1.f;  // facing the camera at the origin
+    s.d0 = s.d1 = -1.f;
+    s.v0 = connected ? static_cast<uint32_t>(i) : nv++;
+    s.v1 = (connected ? static_cast<uint32_t>(i + 1) : nv++) | kSegmentCrease;
+    t.segments.push_back(s);
+  }
+  if (connected) nv = static_cast<uint32_t>(pts_m.size());
+  t.vertex_offsets.assign(nv + 1, 0);
+  std::vector<std::vector<uint32_t>> at(nv);
+  for (uint32_t i = 0; i < t.segments.size(); ++i) {
+    at[t.segments[i].v0].push_back(i);
+    at[t.segments[i].v1 & kVertexMask].push_back(i);
+  }
+  for (uint32_t v = 0; v < nv; ++v) {
+    t.vertex_offsets[v + 1] = t.vertex_offsets[v] + static_cast<uint32_t>(at[v].size());
+    t.vertex_segments.insert(t.vertex_segments.end(), at[v].begin(), at[v].end());
+  }
+  return t;
+}
+
+std::vector<ContourSample> sample(const ContourTable& t, float spacing) {
+  Camera cam = test::test_camera(640, 480, 100.0);  // 1 cm at z = 1 is 1 px
+  ContourParams p;
+  p.spacing_px = spacing;
+  return make_template(t, Pose::Identity(), cam, p);
+}
+
+TEST(Sampling, LongSegmentGetsEqualSteps) {
+  // 0 .. 10 px along x: spacing 3 -> floor(10/3) = 3 samples at 1/6, 3/6, 5/6 of the length.
+  auto s = sample(polyline({{0.f, 0.f}, {0.10f, 0.f}}, true), 3.f);
+  ASSERT_EQ(s.size(), 3u);
+  const float cx = 319.5f;
+  EXPECT_NEAR(s[0].px.x(), cx + 10.f / 6, 1e-3);
+  EXPECT_NEAR(s[1].px.x(), cx + 5.f, 1e-3);
+  EXPECT_NEAR(s[2].px.x(), cx + 50.f / 6, 1e-3);
+  EXPECT_NEAR(s[1].model.x(), 0.05f, 1e-6);
+  EXPECT_NEAR(s[1].depth, 1.f, 1e-6);
+  EXPECT_NEAR(s[0].dir.x(), 1.f, 1e-6);
+}
+
+TEST(Sampling, ShortSegmentsAreJoinedUntilLongerThanSpacing) {
+  // Ten connected segments of 1.2 px with spacing 3: runs of 3 segments
+  // (3.6 px > 3) give a sample at their midpoints; the last segment (1.2 px)
+  // is below half the spacing and is dropped.
+  std::vector<Eigen::Vector2f> pts;
+  for (int i = 0; i <= 10; ++i) pts.push_back({0.012f * i, 0.f});
+  auto s = sample(polyline(pts, true), 3.f);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_NEAR(s[0].px.x() - 319.5f, 1.8f, 1e-3);   // midpoint of 0 .. 3.6
+  EXPECT_NEAR(s[1].px.x() - 319.5f, 5.4f, 1e-3);   // of 3.6 .. 7.2
+  EXPECT_NEAR(s[2].px.x() - 319.5f, 9.0f, 1e-3);   // of 7.2 .. 10.8
+  // The same segments not connected: each alone is 1.2 px < 1.5, none is sampled.
+  EXPECT_TRUE(sample(polyline(pts, false), 3.f).empty());
+  // A run cut short but at least half the spacing keeps its midpoint: 2 segments = 2.4 px.
+  auto two = sample(polyline({{0.f, 0.f}, {0.012f, 0.f}, {0.024f, 0.f}}, true), 3.f);
+  ASSERT_EQ(two.size(), 1u);
+  EXPECT_NEAR(two[0].px.x() - 319.5f, 1.2f, 1e-3);
+}
+
+TEST(Sampling, ChainsFollowTheContourNotTheTableOrder) {
+  // The same 10 short segments in shuffled table order: the walk still joins
+  // them along the polyline (from the lowest-index one onwards, then the rest).
+  std::vector<Eigen::Vector2f> pts;
+  for (int i = 0; i <= 10; ++i) pts.push_back({0.012f * i, 0.f});
+  ContourTable t = polyline(pts, true);
+  std::vector<PackedSegment> shuffled = {t.segments[5], t.segments[0], t.segments[9], t.segments[1],
+                                         t.segments[8], t.segments[2], t.segments[7], t.segments[3],
+                                         t.segments[6], t.segments[4]};
+  t.segments = shuffled;
+  std::vector<std::vector<uint32_t>> at(pts.size());
+  for (uint32_t i = 0; i < t.segments.size(); ++i) {
+    at[t.segments[i].v0].push_back(i);
+    at[t.segments[i].v1 & kVertexMask].push_back(i);
+  }
+  t.vertex_segments.clear();
+  for (size_t v = 0; v < pts.size(); ++v) {
+    t.vertex_offsets[v + 1] = t.vertex_offsets[v] + static_cast<uint32_t>(at[v].size());
+    t.vertex_segments.insert(t.vertex_segments.end(), at[v].begin(), at[v].end());
+  }
+  // Chain from table segment 0 (old 5: x = 6 .. 12 px, 5 segments: a run of
+  // 3.6 px, then a 2.4 px remainder >= 1.5 keeps its midpoint), then from
+  // old 0 (x = 0 .. 6 px, stopping where old 5 is already used).
+  auto s = sample(t, 3.f);
+  ASSERT_EQ(s.size(), 4u);
+  const float expect[4] = {7.8f, 10.8f, 1.8f, 4.8f};
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(s[i].px.x() - 319.5f, expect[i], 1e-3) << i;
+}
+
+TEST(Sampling, CubeFaceOnHasFourSilhouetteEdgesOnly) {
+  Mesh cube = Mesh::from_triangles(test::cube_corners(0.1f, Eigen::Vector3f(-0.05f, -0.05f, -0.05f)), "cube");
+  Camera cam = test::test_camera(640, 480, 500.0);
+  Pose T = Pose::Identity();
+  T.translation() = Eigen::Vector3d(0, 0, 0.5);  // front face at z = 0.45, 111 px wide
+  ContourParams p;
+  p.spacing_px = 2.0;
+  auto segs = pack_contour_table(cube, p.crease_deg);
+  auto s = make_template(segs, T, cam, p);
+  const float half = 500.f * 0.05f / 0.45f;
+  for (const auto& q : s) {
+    const float dx = std::abs(q.px.x() - 319.5f), dy = std::abs(q.px.y() - 239.5f);
+    // On the square outline of the front face, nowhere else (no back or side creases, no diagonal).
+    EXPECT_NEAR(std::max(dx, dy), half, 1e-3) << q.px.transpose();
+    EXPECT_NEAR(q.model.z(), -0.05f, 1e-6);
+  }
+  // Four edges of 2*half px, floor(2*half/2) samples each.
+  EXPECT_EQ(static_cast<int>(s.size()), 4 * static_cast<int>(std::floor(2 * half / 2.f)));
+}
+
+class EngineBoth : public ::testing::Test {
+ protected:
+  static std::string device() { return ""; }
+};
+
+TEST(Engine, OwnSamplesScoreZeroAndShiftedScoreAboutThree) {
+  std::mt19937 rng(test::test_seed());
+  std::vector<Link> links(1);
+  links[0].name = "ball";
+  links[0].mesh = std::make_shared<const Mesh>(test::uv_sphere(0.04f, 24, 48));
+  links[0].proximal = {0, 0, -0.04};
+  links[0].distal = {0, 0, 0.04};
+  Arm arm = Arm::from_parts("one", links, {}, 0, Eigen::Vector3d::Zero(), "test");
+  Camera cam = test::test_camera();
+  Pose T = Pose::Identity();
+  T.translation() = Eigen::Vector3d(0.01, -0.02, 0.4);
+  for (const std::string dev : {"cpu", ""}) {
+    SCOPED_TRACE(dev.empty() ? "vulkan" : dev);
+    EngineParams params;
+    TemplateEngine engine(arm, cam, params, dev);
+    auto tmpl = engine.make_template(0, T);
+    ASSERT_GT(tmpl.size(), 80u);  // a 100 px circle at 3 px spacing
+    std::vector<Eigen::Vector2f> own, shifted;
+    for (const auto& q : tmpl) {
+      own.push_back(q.px);
+      // 3 px along the outward normal of the outline.
+      Eigen::Vector2f n(-q.dir.y(), q.dir.x());
+      if (n.dot(q.px - Eigen::Vector2f(cam.cx(), cam.cy())) < 0) n = -n;
+      shifted.push_back(q.px + 3.f * n);
+    }
+    cv::Mat d0 = test::distance_of_points(own, cam.width(), cam.height(), rng, 0);
+    auto r = engine.score(d0, {{T}});
+    EXPECT_EQ(r.samples[0], static_cast<int>(tmpl.size()));
+    EXPECT_EQ(r.inliers[0], r.samples[0]);
+    EXPECT_FLOAT_EQ(r.mean_distance[0], 0.f);
+    EXPECT_EQ(r.best[0], 0);
+    cv::Mat d3 = test::distance_of_points(shifted, cam.width(), cam.height(), rng, 0);
+    r = engine.score(d3, {{T}});
+    EXPECT_NEAR(r.mean_distance[0], 3.f, 0.35f);
+    EXPECT_EQ(r.inliers[0], r.samples[0]);
+  }
+}
+
+TEST(Engine, OutsideTheImageKeepsNoInliersAndEmptyListIsAnError) {
+  std::mt19937 rng(test::test_seed());
+  Arm arm = test::random_arm(rng, 2);
+  Camera cam = test::test_camera();
+  cv::Mat zero(cam.height(), cam.width(), CV_32F, cv::Scalar(0.f));
+  Pose left = Pose::Identity(), behind = Pose::Identity();
+  left.translation() = Eigen::Vector3d(-2.0, 0, 0.5);   // far left of the image
+  behind.translation() = Eigen::Vector3d(0, 0, -0.5);  // behind the camera
+  for (const std::string dev : {"cpu", ""}) {
+    TemplateEngine engine(arm, cam, {}, dev);
+    auto r = engine.score(zero, {{left, behind}, {left}});
+    EXPECT_EQ(r.samples[0], 0);
+    EXPECT_EQ(r.inliers[0], 0);
+    EXPECT_EQ(r.inliers[1], 0);
+    EXPECT_EQ(r.best[0], -1);
+    EXPECT_THROW_MSG(engine.score(zero, {{left}, {}}), FormatError, "link 1 has no hypotheses");
+    EXPECT_THROW_MSG(engine.score(zero, {{left}}), FormatError, "hypotheses for 1 links, the arm has 2");
+    EXPECT_THROW_MSG(engine.score(cv::Mat(10, 10, CV_32F), {{left}, {left}}), FormatError, "distance image is 10x10");
+  }
+}
+
+// The device kernel against the C++ reference, on fresh random meshes,
+// hypotheses and distance images. Budget: samples whose pixel or inlier
+// decision sits on a rounding boundary may differ (float division and sqrt
+// may round differently on the device); at most 0.1% of the samples and of
+// the templates' counts, and mean distances of templates with equal counts
+// within 1e-3 px.
+TEST(EngineAgreement, DeviceMatchesReferenceOnRandomScenes) {
+  const unsigned seed = test::test_seed();
+  std::mt19937 rng(seed);
+  for (int scene = 0; scene < 3; ++scene) {
+    SCOPED_TRACE("scene " + std::to_string(scene) + ", LINKTRACK_TEST_SEED=" + std::to_string(seed));
+    Arm arm = test::random_arm(rng, 4);
+    Camera cam = test::test_camera(640, 480, 400.0 + 200.0 * scene);
+    EngineParams params;
+    params.contour.spacing_px = 2.0 + scene;
+    params.min_inliers = 5;
+    TemplateEngine cpu(arm, cam, params, "cpu"), dev(arm, cam, params, "");
+    ASSERT_TRUE(dev.on_device());
+    std::vector<std::vector<Pose>> hyps(arm.num_links());
+    std::vector<Eigen::Vector2f> outline;
+    for (int l = 0; l < arm.num_links(); ++l) {
+      Pose centre = test::random_pose_in_view(rng);
+      for (const auto& q : cpu.make_template(l, centre)) outline.push_back(q.px);
+      const int n = 50 + 40 * l;  // links with different hypothesis counts
+      for (int h = 0; h < n; ++h) hyps[l].push_back(test::perturb(rng, centre, 8.0, 10.0));
+    }
+    cv::Mat dist = test::distance_of_points(outline, cam.width(), cam.height(), rng, 40);
+    ScoreResult a = cpu.score(dist, hyps), b = dev.score(dist, hyps);
+    long long total = 0, diff_samples = 0, diff_inliers = 0, compared = 0;
+    int bad_mean = 0;
+    for (int l = 0; l < arm.num_links(); ++l)
+      for (size_t h = 0; h < hyps[l].size(); ++h) {
+        const size_t k = l * static_cast<size_t>(a.num_hypotheses) + h;
+        total += a.samples[k];
+        diff_samples += std::abs(a.samples[k] - b.samples[k]);
+        diff_inliers += std::abs(a.inliers[k] - b.inliers[k]);
+        if (a.samples[k] == b.samples[k] && a.inliers[k] == b.inliers[k]) {
+          ++compared;
+          if (std::abs(a.mean_distance[k] - b.mean_distance[k]) > 1e-3f) ++bad_mean;
+        }
+      }
+    ASSERT_GT(total, 5000);
+    EXPECT_LE(diff_samples, total / 1000) << "samples differ: " << diff_samples << " of " << total;
+    EXPECT_LE(diff_inliers, total / 1000) << "inliers differ: " << diff_inliers << " of " << total;
+    EXPECT_LE(bad_mean, compared / 1000) << "mean distances off by > 1e-3 px";
+    int best_diff = 0;
+    for (int l = 0; l < arm.num_links(); ++l) best_diff += a.best[l] != b.best[l];
+    EXPECT_LE(best_diff, 1) << "best templates differ";
+  }
+}
+
+TEST(EngineAgreement, BestSelectionOnDeviceMatchesReference) {
+  // Same scores in both (identical templates and a distance image with
+  // integer values: no rounding boundary), so the best must agree exactly.
+  std::mt19937 rng(test::test_seed() + 1);
+  Arm arm = test::random_arm(rng, 3);
+  Camera cam = test::test_camera();
+  EngineParams params;
+  params.min_inliers = 10;
+  TemplateEngine cpu(arm, cam, params, "cpu"), dev(arm, cam, params, "");
+  std::vector<std::vector<Pose>> hyps(3);
+  for (int l = 0; l < 3; ++l) {
+    Pose c = test::random_pose_in_view(rng);
+    for (int h = 0; h < 200; ++h) hyps[l].push_back(test::perturb(rng, c, 5.0, 5.0));
+  }
+  cv::Mat dist(cam.height(), cam.width(), CV_32F);
+  cv::randu(dist, 0, 12);
+  dist.forEach<float>([](float& v, const int*) { v = std::floor(v); });
+  ScoreResult a = cpu.score(dist, hyps), b = dev.score(dist, hyps);
+  EXPECT_EQ(a.best, b.best);
+}
+
+TEST(Viewpoints, GridAroundPredictedPose) {
+  Pose T = Pose::Identity();
+  T.translation() = Eigen::Vector3d(0.1, 0, 0.5);
+  ViewpointGrid g;
+  g.A = 2, g.B = 3, g.delta_deg = 2.0;
+  Eigen::Vector3d pivot(0, 0, 0.02);
+  auto H = viewpoint_hypotheses(T, pivot, g);
+  ASSERT_EQ(static_cast<int>(H.size()), 5 * 7);
+  EXPECT_TRUE(H[g.index(0, 0)].isApprox(T));
+  for (int a = -2; a <= 2; ++a)
+    for (int b = -3; b <= 3; ++b) {
+      const Pose& h = H[g.index(a, b)];
+      // The pivot stays put; the rotation angle grows with the grid offset.
+      EXPECT_LT((h * pivot - T * pivot).norm(), 1e-12);
+      const double expect = std::hypot(a, b) * 2.0;
+      EXPECT_NEAR(rotation_angle(h, T) * 180 / M_PI, expect, 0.05 * expect + 1e-9);
+    }
+}
+
+}  // namespace
+}  // namespace linktrack
