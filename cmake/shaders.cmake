@@ -22,7 +22,7 @@ function(linktrack_add_shaders)
     set(header ${out_dir}/${stem}.spv.h)
     add_custom_command(
       OUTPUT ${header}
-      COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.1 -Os
+      COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -Os
               -I${CMAKE_CURRENT_SOURCE_DIR}/common
               --vn k${camel}Spv -o ${header} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
       DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${src} ${ARG_DEPENDS}

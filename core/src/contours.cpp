@@ -7,19 +7,29 @@ ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
   const auto& tris = mesh.triangles();
   const auto& V = mesh.vertices();
   ContourTable table;
+  table.vertices = V;
+  table.face_planes.resize(tris.size());
+  for (size_t f = 0; f < tris.size(); ++f) {
+    const Eigen::Vector3f& n = tris[f].normal;
+    table.face_planes[f] = {n.x(), n.y(), n.z(), n.dot(V[tris[f].v[0]])};  // through a vertex of the face
+  }
   table.segments.resize(segs.size());
+  table.segment_faces.resize(segs.size());
   for (size_t i = 0; i < segs.size(); ++i) {
     const Segment& s = segs[i];
     PackedSegment& p = table.segments[i];
     for (int k = 0; k < 3; ++k) {
       p.p0[k] = V[s.v0][k];
       p.p1[k] = V[s.v1][k];
-      p.n0[k] = s.n0[k];
-      p.n1[k] = s.n1[k];
     }
-    // Plane offsets through a vertex of each face.
-    p.d0 = s.n0.dot(V[tris[s.f0].v[0]]);
-    p.d1 = s.f1 >= 0 ? s.n1.dot(V[tris[s.f1].v[0]]) : p.d0;
+    const uint32_t f0 = static_cast<uint32_t>(s.f0), f1 = static_cast<uint32_t>(s.f1 >= 0 ? s.f1 : s.f0);
+    table.segment_faces[i] = {f0, f1};
+    for (int k = 0; k < 3; ++k) {
+      p.n0[k] = table.face_planes[f0][k];
+      p.n1[k] = table.face_planes[f1][k];
+    }
+    p.d0 = table.face_planes[f0][3];
+    p.d1 = table.face_planes[f1][3];
     p.v0 = static_cast<uint32_t>(s.v0);
     p.v1 = static_cast<uint32_t>(s.v1);
     if (s.face_count != 2 || s.dihedral_deg > crease_deg) p.v1 |= kSegmentCrease;

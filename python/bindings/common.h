@@ -73,5 +73,7 @@ inline std::vector<Pose> poses_from_numpy(const py::handle& obj, const std::stri
 void bind_geometry(py::module_& m);
 void bind_sequence(py::module_& m);
 void bind_vk(py::module_& m);
+void bind_render(py::module_& m);
+void bind_engine(py::module_& m);
 
 }  // namespace linktrack::py_bind

@@ -23,4 +23,6 @@ PYBIND11_MODULE(_core, m) {
   linktrack::py_bind::bind_geometry(m);
   linktrack::py_bind::bind_sequence(m);
   linktrack::py_bind::bind_vk(m);
+  linktrack::py_bind::bind_render(m);
+  linktrack::py_bind::bind_engine(m);
 }

@@ -13,14 +13,24 @@ from ._core import (  # noqa: F401
     DeviceError,
     Error,
     Joint,
+    Light,
     Link,
+    Material,
     Mesh,
+    Renderer,
+    Pivot,
     Sequence,
+    TemplateEngine,
     read_tracking_output,
     read_tum,
+    viewpoint_hypotheses,
     vulkan_devices,
     vulkan_selftest,
     write_tum,
 )
 
 __version__ = "0.1.0"
+
+# The scripting layer on top of the core.
+from .armgen import make_snake_arm  # noqa: E402,F401
+from .evaluation import evaluate, evaluate_baseline  # noqa: E402,F401

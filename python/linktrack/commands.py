@@ -5,5 +5,7 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from . import demo
+    from . import demo, evaluation, synth
     demo.register(sub)
+    synth.register(sub)
+    evaluation.register(sub)

@@ -27,6 +27,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -67,6 +68,12 @@ struct ContourTable {
   std::vector<PackedSegment> segments;
   std::vector<uint32_t> vertex_offsets;
   std::vector<uint32_t> vertex_segments;
+  // The same numbers by face, as the device reads them: each face's plane
+  // (normal, offset) and each segment's two faces (the one face twice for a
+  // border edge).
+  std::vector<std::array<float, 4>> face_planes;
+  std::vector<std::array<uint32_t, 2>> segment_faces;
+  std::vector<Eigen::Vector3f> vertices;
   uint32_t words() const { return static_cast<uint32_t>((segments.size() + 31) / 32); }
 };
 ContourTable pack_contour_table(const Mesh& mesh, double crease_deg);

@@ -56,7 +56,7 @@ bool has_layer(const char* name) {
 VkInstance make_instance(bool validation) {
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
   app.pApplicationName = "linktrack";
-  app.apiVersion = VK_API_VERSION_1_1;
+  app.apiVersion = VK_API_VERSION_1_2;  // shaders are SPIR-V 1.5 (dynamically uniform subgroupBroadcast)
   VkInstanceCreateInfo ci{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
   ci.pApplicationInfo = &app;
   const char* layer = "VK_LAYER_KHRONOS_validation";

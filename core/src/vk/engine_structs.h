@@ -1,15 +1,18 @@
-// C++ mirrors of the structs in shaders/common/engine_layout.glsl.
+// C++ mirrors of the structs and limits in shaders/common/engine_layout.glsl.
 #pragma once
 
 #include <cstdint>
 
 namespace linktrack::vk {
 
+constexpr uint32_t kMaxFaces = 4096, kMaxVertices = 4095, kMaxSegments = 8192, kMaxAdjacency = 32768;
+constexpr uint32_t kSegCrease = 0x8000u;
+constexpr uint32_t kUniformWindow = 65536;  // bytes each table's binding shows
+
 struct LinkInfoGpu {
-  uint32_t seg_begin, seg_count, hyp_begin, hyp_count;
-  uint32_t vert_begin, adj_begin, words, pad;
+  uint32_t seg_count, hyp_begin, hyp_count, words;
 };
-static_assert(sizeof(LinkInfoGpu) == 32, "LinkInfo must match GLSL");
+static_assert(sizeof(LinkInfoGpu) == 16, "LinkInfo must match GLSL");
 
 struct TemplateResultGpu {
   uint32_t samples, inliers;
@@ -24,7 +27,7 @@ struct ScorePushGpu {
   int32_t use_occlusion;
   uint32_t stride;
   int32_t min_inliers;
-  uint32_t scratch_words, pad1;
+  uint32_t scratch_words, link;
 };
 static_assert(sizeof(ScorePushGpu) == 64, "ScorePush must match GLSL");
 

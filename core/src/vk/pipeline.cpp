@@ -6,11 +6,36 @@
 
 namespace linktrack::vk {
 
+namespace {
+
+VkDescriptorType descriptor_type(Binding b) {
+  switch (b) {
+    case Binding::StorageBuffer: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    case Binding::UniformBuffer: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
+    case Binding::UniformBufferDynamic: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC;
+    case Binding::UniformTexelBuffer: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    case Binding::StorageTexelBuffer: return VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER;
+  }
+  return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+}
+
+bool is_texel(Binding b) { return b == Binding::UniformTexelBuffer || b == Binding::StorageTexelBuffer; }
+
+}  // namespace
+
 ComputePipeline::ComputePipeline(const Context& context, const uint32_t* spirv, size_t spirv_bytes,
                                  uint32_t num_buffers, uint32_t push_constant_bytes,
                                  std::string name, const std::vector<SpecConstant>& spec)
-    : device_(context.device()), push_bytes_(push_constant_bytes), num_buffers_(num_buffers),
+    : ComputePipeline(context, spirv, spirv_bytes, std::vector<Binding>(num_buffers, Binding::StorageBuffer),
+                      push_constant_bytes, std::move(name), spec) {}
+
+ComputePipeline::ComputePipeline(const Context& context, const uint32_t* spirv, size_t spirv_bytes,
+                                 std::vector<Binding> bindings_in, uint32_t push_constant_bytes,
+                                 std::string name, const std::vector<SpecConstant>& spec)
+    : device_(context.device()), push_bytes_(push_constant_bytes),
+      num_buffers_(static_cast<uint32_t>(bindings_in.size())), bindings_(std::move(bindings_in)),
       name_(std::move(name)) {
+  const uint32_t num_buffers = num_buffers_;
   try {
     VkShaderModuleCreateInfo smci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
     smci.codeSize = spirv_bytes;
@@ -21,7 +46,7 @@ ComputePipeline::ComputePipeline(const Context& context, const uint32_t* spirv, 
     for (uint32_t i = 0; i < num_buffers; ++i) {
       bindings[i] = {};
       bindings[i].binding = i;
-      bindings[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+      bindings[i].descriptorType = descriptor_type(bindings_[i]);
       bindings[i].descriptorCount = 1;
       bindings[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
     }
@@ -57,11 +82,13 @@ ComputePipeline::ComputePipeline(const Context& context, const uint32_t* spirv, 
     check(vkCreateComputePipelines(device_, VK_NULL_HANDLE, 1, &cpci, nullptr, &pipeline_),
           ("vkCreateComputePipelines (" + name_ + ")").c_str());
 
-    VkDescriptorPoolSize ps{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, num_buffers ? num_buffers : 1};
+    std::vector<VkDescriptorPoolSize> sizes;
+    for (Binding b : bindings_) sizes.push_back({descriptor_type(b), 1});
+    if (sizes.empty()) sizes.push_back({VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1});
     VkDescriptorPoolCreateInfo dpci{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
     dpci.maxSets = 1;
-    dpci.poolSizeCount = 1;
-    dpci.pPoolSizes = &ps;
+    dpci.poolSizeCount = static_cast<uint32_t>(sizes.size());
+    dpci.pPoolSizes = sizes.data();
     check(vkCreateDescriptorPool(device_, &dpci, nullptr, &pool_), "vkCreateDescriptorPool");
     VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
     dsai.descriptorPool = pool_;
@@ -74,16 +101,29 @@ ComputePipeline::ComputePipeline(const Context& context, const uint32_t* spirv, 
   }
 }
 
-void ComputePipeline::bind(uint32_t binding, const Buffer& buffer) {
-  if (binding >= num_buffers_)
-    throw DeviceError("pipeline " + name_ + " has no binding " + std::to_string(binding));
-  VkDescriptorBufferInfo bi{buffer.handle(), 0, VK_WHOLE_SIZE};
+void ComputePipeline::bind(uint32_t binding, const Buffer& buffer, size_t range) {
+  if (binding >= num_buffers_ || is_texel(bindings_[binding]))
+    throw DeviceError("pipeline " + name_ + " has no buffer binding " + std::to_string(binding));
+  VkDescriptorBufferInfo bi{buffer.handle(), 0, range ? range : VK_WHOLE_SIZE};
   VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
   w.dstSet = set_;
   w.dstBinding = binding;
   w.descriptorCount = 1;
-  w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+  w.descriptorType = descriptor_type(bindings_[binding]);
   w.pBufferInfo = &bi;
+  vkUpdateDescriptorSets(device_, 1, &w, 0, nullptr);
+}
+
+void ComputePipeline::bind(uint32_t binding, const BufferView& view) {
+  if (binding >= num_buffers_ || !is_texel(bindings_[binding]))
+    throw DeviceError("pipeline " + name_ + " has no texel-buffer binding " + std::to_string(binding));
+  VkBufferView v = view.handle();
+  VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+  w.dstSet = set_;
+  w.dstBinding = binding;
+  w.descriptorCount = 1;
+  w.descriptorType = descriptor_type(bindings_[binding]);
+  w.pTexelBufferView = &v;
   vkUpdateDescriptorSets(device_, 1, &w, 0, nullptr);
 }
 
@@ -118,6 +158,7 @@ ComputePipeline& ComputePipeline::operator=(ComputePipeline&& o) noexcept {
     set_ = std::exchange(o.set_, VK_NULL_HANDLE);
     push_bytes_ = o.push_bytes_;
     num_buffers_ = o.num_buffers_;
+    bindings_ = std::move(o.bindings_);
     name_ = std::move(o.name_);
   }
   return *this;

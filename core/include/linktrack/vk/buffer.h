@@ -1,4 +1,4 @@
-// A storage buffer in host-visible memory (device-local too where the device
+// A buffer (usable as storage, uniform or texel buffer) in host-visible memory (device-local too where the device
 // offers such a type), mapped for its whole life. Move-only; frees itself.
 // Transfers read CopyFromCpu / CopyToCpu style: copy_from_cpu, copy_to_cpu.
 #pragma once

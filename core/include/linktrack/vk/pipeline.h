@@ -1,7 +1,8 @@
-// A compute pipeline made from embedded SPIR-V, with its binding layout:
-// `num_buffers` storage buffers at bindings 0..n-1 of set 0, and an optional
-// push-constant block. Buffers are bound by binding index before recording.
-// Move-only.
+// A compute pipeline made from embedded SPIR-V, with its binding layout (set
+// 0, bindings 0..n-1, each a storage buffer, a uniform buffer (plain or with
+// a dynamic offset) or a uniform/storage texel buffer) and an optional
+// push-constant block. Resources are bound by binding index before
+// recording. Move-only.
 #pragma once
 
 #include <vulkan/vulkan.h>
@@ -12,9 +13,12 @@
 #include <vector>
 
 #include "linktrack/vk/buffer.h"
+#include "linktrack/vk/buffer_view.h"
 #include "linktrack/vk/context.h"
 
 namespace linktrack::vk {
+
+enum class Binding { StorageBuffer, UniformBuffer, UniformBufferDynamic, UniformTexelBuffer, StorageTexelBuffer };
 
 struct SpecConstant {
   uint32_t id;
@@ -24,8 +28,12 @@ struct SpecConstant {
 class ComputePipeline {
  public:
   ComputePipeline() = default;
+  // All bindings storage buffers.
   ComputePipeline(const Context& context, const uint32_t* spirv, size_t spirv_bytes,
                   uint32_t num_buffers, uint32_t push_constant_bytes, std::string name,
+                  const std::vector<SpecConstant>& spec = {});
+  ComputePipeline(const Context& context, const uint32_t* spirv, size_t spirv_bytes,
+                  std::vector<Binding> bindings, uint32_t push_constant_bytes, std::string name,
                   const std::vector<SpecConstant>& spec = {});
   ~ComputePipeline();
   ComputePipeline(ComputePipeline&& other) noexcept;
@@ -33,8 +41,11 @@ class ComputePipeline {
   ComputePipeline(const ComputePipeline&) = delete;
   ComputePipeline& operator=(const ComputePipeline&) = delete;
 
-  // Points `binding` at the whole of `buffer`.
-  void bind(uint32_t binding, const Buffer& buffer);
+  // Points a buffer binding at `buffer` (the whole of it, or `range` bytes:
+  // the window a dynamic uniform buffer shows at each dynamic offset).
+  void bind(uint32_t binding, const Buffer& buffer, size_t range = 0);
+  // Points a texel-buffer binding at `view`.
+  void bind(uint32_t binding, const BufferView& view);
 
   VkPipeline handle() const { return pipeline_; }
   VkPipelineLayout layout() const { return layout_; }
@@ -54,6 +65,7 @@ class ComputePipeline {
   VkDescriptorPool pool_ = VK_NULL_HANDLE;
   VkDescriptorSet set_ = VK_NULL_HANDLE;
   uint32_t push_bytes_ = 0, num_buffers_ = 0;
+  std::vector<Binding> bindings_;
   std::string name_;
 };
 

@@ -1,0 +1,194 @@
+"""Synthetic sequences (linktrack.synth): the same checks as the independent sample, determinism,
+scenarios, options and the command line."""
+from __future__ import annotations
+
+import filecmp
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import linktrack
+from linktrack import evaluation as E
+from linktrack import kinematics as kin
+from linktrack import synth
+
+from conftest import SAMPLE
+
+needs_renderer = pytest.mark.skipif(not hasattr(linktrack, "Renderer"), reason="this build has no linktrack.Renderer")
+
+SMALL = dict(frames=12, width=320, height=240, progress=False)
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    if not hasattr(linktrack, "Renderer"):
+        pytest.skip("this build has no linktrack.Renderer")
+    out = str(tmp_path_factory.mktemp("synth") / "seq")
+    synth.generate(out, seed=11, scenario="occluder,leaving", **SMALL)
+    return out
+
+
+@pytest.fixture(params=["sample", "generated"])
+def any_sequence(request):
+    if request.param == "sample":
+        if not os.path.isfile(os.path.join(SAMPLE, "sequence.json")):
+            pytest.skip("../shared is absent: the sample sequence cannot be checked")
+        return SAMPLE
+    return request.getfixturevalue("generated")
+
+
+def test_sequence_checks_like_the_sample(any_sequence):
+    """The assertions that hold for the independent sample hold for ours."""
+    seq = linktrack.Sequence.open(any_sequence)
+    arm = seq.arm
+    gt = seq.ground_truth
+    assert gt is not None and set(gt) == set(arm.link_names)
+    assert seq.camera_poses.shape == (seq.frames, 4, 4)
+    for name, T0 in seq.initial_poses.items():
+        np.testing.assert_allclose(gt[name][0], T0, atol=1e-6)
+    for j in arm.joints:
+        p, c = arm.links[j.parent], arm.links[j.child]
+        d = gt[p.name][:, :3, :3] @ p.distal + gt[p.name][:, :3, 3]
+        q = gt[c.name][:, :3, :3] @ c.proximal + gt[c.name][:, :3, 3]
+        assert np.linalg.norm(d - q, axis=1).max() < 1e-3
+    base = arm.links[arm.base_link]
+    mount = gt[base.name][:, :3, :3] @ base.proximal + gt[base.name][:, :3, 3]
+    assert np.linalg.norm(mount - arm.base_world, axis=1).max() < 1e-3
+    T = np.stack([gt[n] for n in arm.link_names], 1)
+    limits = np.zeros(len(arm))
+    for j in arm.joints:
+        limits[j.child] = j.max_bend_deg
+    assert np.all(kin.bend_angles_deg(arm, T) <= limits + 1e-6)
+    for f in (0, seq.frames - 1):
+        im = seq.image(f)
+        assert im.shape == (seq.camera.height, seq.camera.width, 3) and im.dtype == np.uint8
+    meta = json.load(open(os.path.join(seq.dir, "sequence.json")))["meta"]
+    assert {"generator", "scenario", "seed"} <= set(meta)
+    # The camera sees the arm's main part, as in the sample.
+    vis = E.visible_fraction(seq)
+    assert vis[arm.link_names[0]].mean() > 0.5 and vis[arm.link_names[1]].mean() > 0.5
+
+
+def test_generated_scene_details(generated):
+    seq = linktrack.Sequence.open(generated)
+    meta = json.load(open(os.path.join(generated, "sequence.json")))["meta"]
+    assert meta["scenarios"] == ["basic", "occluder", "leaving"] and meta["seed"] == 11
+    assert meta["generator"] == "linktrack synth"
+    # The occluder hides part of the arm at some frames; visibility.csv says where.
+    assert meta["occluded_pixel_fraction"] > 0
+    rows = open(os.path.join(generated, "visibility.csv")).read().splitlines()
+    assert rows[0] == "frame,link,vertex_fraction,pixels,unoccluded_pixels" and len(rows) == 1 + 12 * 8
+    vals = np.array([[float(x) for x in r.split(",")[2:]] for r in rows[1:]])
+    assert np.all(vals[:, 1] <= vals[:, 2]) and np.any(vals[:, 1] < vals[:, 2])
+    objects = json.load(open(os.path.join(generated, "extras", "objects.json")))["objects"]
+    assert [o["name"] for o in objects] == ["body", "occluder"]
+    occ = linktrack.read_tum(os.path.join(generated, "extras", "occluder.txt"), seq.fps)
+    assert len(occ) == seq.frames
+    # The camera pose sits on the ring, looking towards the body's axis.
+    T = seq.camera_poses
+    np.testing.assert_allclose(np.hypot(T[:, 0, 3], T[:, 1, 3]), 0.36, atol=1e-6)
+    np.testing.assert_allclose(T[:, 2, 3], -0.12, atol=1e-6)
+    inward = -T[:, :2, 3] / np.linalg.norm(T[:, :2, 3], axis=1, keepdims=True)
+    assert np.all(np.sum(T[:, :2, 2] * inward, 1) > 0.5)
+    assert np.all(T[:, 2, 1] < 0)  # image down is world down
+
+
+def test_leaving_takes_the_distal_links_out_of_view(tmp_path):
+    if not hasattr(linktrack, "Renderer"):
+        pytest.skip("this build has no linktrack.Renderer")
+    common = dict(seed=4, frames=20, width=160, height=120, progress=False, noise=0.0, blur=0.0)
+    basic = str(tmp_path / "basic")
+    leaving = str(tmp_path / "leaving")
+    synth.generate(basic, **common)
+    synth.generate(leaving, scenario="leaving", **common)
+    vb, vl = E.visible_fraction(basic), E.visible_fraction(leaving)
+    assert np.sum(vl["link7"] < 0.5) >= np.sum(vb["link7"] < 0.5) + 5
+    assert np.all(vl["link0"][8:12] > 0.5)  # the main part stays in view
+    # Same seed, same arm motion: the scenarios change the camera, not the arm.
+    gb, gl = linktrack.Sequence.open(basic).ground_truth, linktrack.Sequence.open(leaving).ground_truth
+    np.testing.assert_array_equal(gb["link5"], gl["link5"])
+
+
+@needs_renderer
+def test_same_seed_same_bytes(tmp_path):
+    opts = dict(frames=3, width=160, height=120, progress=False, scenario="clutter,lighting")
+    a, b, c = (str(tmp_path / k) for k in "abc")
+    synth.generate(a, seed=7, **opts)
+    synth.generate(b, seed=7, **opts)
+    synth.generate(c, seed=8, **opts)
+    for f in range(3):
+        name = f"rgb/{f:06d}.png"
+        assert filecmp.cmp(os.path.join(a, name), os.path.join(b, name), shallow=False)
+    for name in ("camera_poses.txt", "gt/link4.txt", "initial_link_poses.json", "arm/meshes/link2.stl"):
+        assert filecmp.cmp(os.path.join(a, name), os.path.join(b, name), shallow=False), name
+    assert not filecmp.cmp(os.path.join(a, "rgb/000001.png"), os.path.join(c, "rgb/000001.png"), shallow=False)
+
+
+@needs_renderer
+def test_other_arm_jpeg_and_static_background(tmp_path):
+    arm = linktrack.make_snake_arm(str(tmp_path / "arm6"), n_links=6, link_length=0.11, tube_diameter=0.036,
+                                   flange_diameter=0.05, max_bend_deg=20.0, name="snake6", scale=0.001,
+                                   frame_offset=(0.0, 0.005, 0.01))
+    from PIL import Image
+    photo = str(tmp_path / "photo.png")
+    Image.fromarray((np.indices((90, 120)).sum(0) % 50 * 5).astype(np.uint8)).save(photo)
+    out = str(tmp_path / "seq")
+    synth.generate(out, arm=os.path.dirname(arm), frames=4, width=160, height=120, progress=False, jpeg=True,
+                   background=photo, static_background=True, scenario="fast,rig")
+    seq = linktrack.Sequence.open(out)
+    assert len(seq.arm) == 6 and seq.arm.links[0].scale == 0.001
+    assert os.path.isfile(os.path.join(out, "rgb", "000003.jpg"))
+    gt = seq.ground_truth
+    T = np.stack([gt[n] for n in seq.arm.link_names], 1)
+    assert kin.joint_gaps(seq.arm, T).max() < 1e-6
+    assert np.all(kin.bend_angles_deg(seq.arm, T) <= 20.0 + 1e-6)
+
+
+def test_bad_options(tmp_path):
+    with pytest.raises(ValueError, match="unknown scenario"):
+        synth.generate(str(tmp_path / "x"), scenario="basic,storm")
+    with pytest.raises(ValueError, match="unknown option"):
+        synth.generate(str(tmp_path / "x"), frame=3)
+    with pytest.raises(ValueError, match="frames"):
+        synth.generate(str(tmp_path / "x"), frames=0)
+    assert synth.parse_scenarios("rig, occluder") == ("basic", "occluder", "rig")
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "linktrack.cli", *args], capture_output=True, text=True)
+
+
+def test_cli_synth_help_documents_the_options():
+    p = run_cli("synth", "--help")
+    assert p.returncode == 0
+    for flag in ("--frames", "--fps", "--width", "--height", "--fx", "--seed", "--arm", "--links", "--scenario",
+                 "--background", "--noise", "--blur", "--jpeg", "--ring-radius", "--ring-height", "--device"):
+        assert flag in p.stdout, flag
+    for scen in synth.SCENARIOS:
+        assert scen in p.stdout
+    assert "default: 200" in p.stdout
+
+
+def test_cli_synth_bad_input(tmp_path):
+    p = run_cli("synth", str(tmp_path / "out"), "--arm", str(tmp_path / "missing"), "--frames", "2")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and "not found" in p.stderr
+
+
+@needs_renderer
+def test_replacing_a_sequence_with_its_own_arm_and_refusing_other_folders(tmp_path):
+    out = str(tmp_path / "seq")
+    opts = dict(frames=2, width=96, height=72, progress=False)
+    synth.generate(out, links=3, **opts)
+    synth.generate(out, arm=os.path.join(out, "arm"), **opts)  # --arm inside the folder being replaced
+    assert len(linktrack.Sequence.open(out).arm) == 3
+    other = tmp_path / "photos"
+    other.mkdir()
+    (other / "keep.txt").write_text("not a sequence")
+    with pytest.raises(ValueError, match="holds no sequence"):
+        synth.generate(str(other), **opts)
+    assert (other / "keep.txt").exists()
