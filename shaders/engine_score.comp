@@ -1,17 +1,16 @@
 #version 450
-// Template scoring (method steps 7-10 and 12) for one link: one invocation
-// per hypothesis, one dispatch per link with its tables bound at dynamic
-// offsets, all links in one submission.
+// Passes 2 and 3 of template scoring (method steps 9, 10 and 12) for one
+// link: one invocation per hypothesis, one dispatch per link with its tables
+// bound at dynamic offsets, after engine_classify.comp marked the contour
+// segments of every hypothesis.
 //
 // Shaped for SIMD devices that run both sides of every branch (lavapipe):
 // work is skipped only by loops that end early, so each pass loops over just
-// what it needs. Pass 1 walks the whole segment table in lock step (all
-// lanes read the same segment: one gather from a uniform buffer) and only
-// classifies: back-face test of the two faces, silhouette or visible crease,
-// one bit per segment. Pass 2 loops over each lane's contour bits:
-// projection, the samples of long segments, a bit for short ones. Pass 3
-// walks the chains of short contour segments and joins them into runs
-// (claim 6). The distance image is a texel buffer (texelFetch: a gather).
+// what it needs. Pass 2 loops over the lane's contour bits: projection, the
+// samples of long segments, a bit for short ones. Pass 3 walks the chains of
+// short contour segments and joins them into runs (claim 6). The distance
+// image is a texel buffer (texelFetch: a gather); the occlusion test is a
+// specialisation constant, compiled out when unused.
 //
 // Mirrors sample_contours() in core/include/linktrack/contours_impl.h and
 // score_one() in core/src/cpu/score_cpu.cpp: the same expressions (`precise`
@@ -21,19 +20,21 @@
 #extension GL_GOOGLE_include_directive : require
 #include "engine_layout.glsl"
 
-layout(local_size_x = 32) in;
+// Workgroup size: a specialisation constant (the SIMD width on CPU devices, 64 on GPUs).
+layout(local_size_x_id = 1) in;
+layout(constant_id = 0) const bool OCCLUSION = false;
 
-layout(std140, binding = 0) uniform Faces { vec4 planes[MAX_FACES]; };
-layout(std140, binding = 1) uniform Vertices { vec4 verts[MAX_VERTICES + 1u]; };
-layout(std140, binding = 2) uniform Segments { uvec4 segs2[MAX_SEGMENTS / 2u]; };
-layout(std140, binding = 3) uniform Adjacency { uvec4 adj8[MAX_ADJACENCY / 8u]; };
-layout(std430, binding = 4) readonly buffer Links { LinkInfo links[]; };
-layout(std430, binding = 5) readonly buffer Hypotheses { float hyp[]; };
-layout(binding = 6) uniform samplerBuffer dist_tex;
-layout(binding = 7) uniform samplerBuffer occ_depth_tex;
-layout(binding = 8) uniform isamplerBuffer occ_label_tex;
-layout(std430, binding = 9) writeonly buffer Results { TemplateResult results[]; };
-layout(binding = 10, r32ui) uniform uimageBuffer scratch;
+layout(std140, binding = 0) uniform Vertices { vec4 verts[MAX_VERTICES + 1u]; };
+layout(std140, binding = 1) uniform Segments { uvec4 segs4[MAX_SEGMENTS / 4u]; };
+layout(std140, binding = 2) uniform Adjacency { uvec4 adj8[MAX_ADJACENCY / 8u]; };
+layout(std430, binding = 3) readonly buffer Links { LinkInfo links[]; };
+layout(binding = 4) uniform samplerBuffer poses;  // 4 texels per hypothesis: R rows | t, then the camera centre
+layout(binding = 5) uniform samplerBuffer dist_tex;
+layout(binding = 6) uniform samplerBuffer occ_depth_tex;
+layout(binding = 7) uniform isamplerBuffer occ_label_tex;
+layout(std430, binding = 8) writeonly buffer Results { TemplateResult results[]; };
+layout(binding = 9, r32ui) uniform readonly uimageBuffer contour_bits;
+layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short bits, then used bits
 
 layout(push_constant) uniform Push { ScorePush pc; };
 
@@ -47,7 +48,7 @@ void emit(float u, float v, float z) {
   int x = min(pc.width - 1, int(floor(u + 0.5)));
   int y = min(pc.height - 1, int(floor(v + 0.5)));
   int idx = y * pc.width + x;
-  if (pc.use_occlusion != 0) {
+  if (OCCLUSION) {
     int lab = texelFetch(occ_label_tex, idx).x;
     if (lab >= 0 && lab != int(pc.link) && texelFetch(occ_depth_tex, idx).x < z - pc.occlusion_margin) return;
   }
@@ -70,16 +71,16 @@ vec4 project_point(vec3 p) {
   return vec4(u, v, z, 1.0);
 }
 
-uvec2 segment(uint i) {
-  uvec4 q = segs2[i >> 1];
-  return (i & 1u) != 0u ? q.zw : q.xy;
+// v0 | v1 << 16 of segment i.
+uint segment(uint i) {
+  uvec4 q = segs4[i >> 2];
+  return (i & 2u) != 0u ? ((i & 1u) != 0u ? q.w : q.z) : ((i & 1u) != 0u ? q.y : q.x);
 }
 uint adjacency(uint k) {
   uvec4 q = adj8[k >> 3];
   uint w = (k & 4u) != 0u ? ((k & 2u) != 0u ? q.w : q.z) : ((k & 2u) != 0u ? q.y : q.x);
   return (k & 1u) != 0u ? (w >> 16) : (w & 0xffffu);
 }
-bool bit(uint base, uint i) { return ((imageLoad(scratch, int(base + (i >> 5))).x >> (i & 31u)) & 1u) != 0u; }
 
 void main() {
   LinkInfo li = links[pc.link];
@@ -87,46 +88,31 @@ void main() {
   uint h = gl_GlobalInvocationID.x;
   bool live = h < li.hyp_count;
   if (!live) h = li.hyp_count - 1u;
+  uint g = li.hyp_begin + h;  // the hypothesis over all links
 
-  uint hb = (li.hyp_begin + h) * 12u;
-  for (int k = 0; k < 9; ++k) r[k] = hyp[hb + uint(k)];
-  t0 = hyp[hb + 9u]; t1 = hyp[hb + 10u]; t2 = hyp[hb + 11u];
-  precise float c0 = -(r[0] * t0 + r[3] * t1 + r[6] * t2);
-  precise float c1 = -(r[1] * t0 + r[4] * t1 + r[7] * t2);
-  precise float c2 = -(r[2] * t0 + r[5] * t1 + r[8] * t2);
+  vec4 q0 = texelFetch(poses, int(4u * g)), q1 = texelFetch(poses, int(4u * g + 1u)),
+       q2 = texelFetch(poses, int(4u * g + 2u));
+  r[0] = q0.x; r[1] = q0.y; r[2] = q0.z; t0 = q0.w;
+  r[3] = q1.x; r[4] = q1.y; r[5] = q1.z; t1 = q1.w;
+  r[6] = q2.x; r[7] = q2.y; r[8] = q2.z; t2 = q2.w;
   float s = pc.spacing_px;
-  uint contour_base = (pc.link * gl_NumWorkGroups.x * gl_WorkGroupSize.x + gl_GlobalInvocationID.x) * 3u * pc.scratch_words;
-  uint short_base = contour_base + pc.scratch_words;
-  uint used_base = short_base + pc.scratch_words;
+  // Scratch slots: one per hypothesis, then a workgroup's worth per link for the idle
+  // lanes of its last workgroup (they redo the last hypothesis).
+  uint slot = live ? g : pc.total_hyps + pc.link * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
+  uint short_base = slot * 2u * pc.words;
+  uint used_base = short_base + pc.words;
+  uint contour_base = g * pc.words;
 
-  // Pass 1: classify, in lock step over the table.
-  uint word = 0u;
-  for (uint i = 0u; i < li.seg_count; ++i) {
-    uvec2 sd = segment(i);
-    vec4 pl0 = planes[sd.x & 0x7fffu];
-    vec4 pl1 = planes[sd.x >> 16];
-    precise float e0 = pl0.x * c0 + pl0.y * c1 + pl0.z * c2;
-    precise float e1 = pl1.x * c0 + pl1.y * c1 + pl1.z * c2;
-    bool f0 = e0 > pl0.w;
-    bool f1 = e1 > pl1.w;
-    bool contour = (sd.x & SEG_CREASE) != 0u ? (f0 || f1) : (f0 != f1);
-    word |= contour ? 1u << (i & 31u) : 0u;
-    if ((i & 31u) == 31u || i + 1u == li.seg_count) {
-      imageStore(scratch, int(contour_base + (i >> 5)), uvec4(word));
-      word = 0u;
-    }
-  }
-
-  // Pass 2: each lane's contour segments: samples of the long ones, bits for the short ones.
+  // Pass 2: the lane's contour segments: samples of the long ones, bits for the short ones.
   for (uint w = 0u; w < li.words; ++w) {
-    uint bits = imageLoad(scratch, int(contour_base + w)).x;
+    uint bits = imageLoad(contour_bits, int(contour_base + w)).x;
     uint shorts = 0u;
     while (bits != 0u) {
       uint k = uint(findLSB(bits));
       bits &= bits - 1u;
-      uvec2 sd = segment(w * 32u + k);
-      vec4 a = project_point(verts[sd.y & 0xffffu].xyz);
-      vec4 b = project_point(verts[sd.y >> 16].xyz);
+      uint sv = segment(w * 32u + k);
+      vec4 a = project_point(verts[sv & 0xffffu].xyz);
+      vec4 b = project_point(verts[sv >> 16].xyz);
       precise float du = b.x - a.x;
       precise float dv = b.y - a.y;
       precise float len = sqrt(du * du + dv * dv);
@@ -151,15 +137,15 @@ void main() {
     uint avail = imageLoad(scratch, int(short_base + w)).x & ~imageLoad(scratch, int(used_base + w)).x;
     while (avail != 0u) {
       uint cur = w * 32u + uint(findLSB(avail));
-      uint entry = segment(cur).y & 0xffffu;
+      uint entry = segment(cur) & 0xffffu;
       bool run_open = false;
       precise float run_len = 0.0;
       float au = 0.0, av = 0.0, az = 0.0, bu = 0.0, bv = 0.0, bz = 0.0;
       for (;;) {
         int uw = int(used_base + (cur >> 5));
         imageStore(scratch, uw, uvec4(imageLoad(scratch, uw).x | (1u << (cur & 31u))));
-        uvec2 sd = segment(cur);
-        uint sv0 = sd.y & 0xffffu, sv1 = sd.y >> 16;
+        uint sv = segment(cur);
+        uint sv0 = sv & 0xffffu, sv1 = sv >> 16;
         bool forward = sv0 == entry;
         uint exit_v = forward ? sv1 : sv0;
         vec4 a = project_point(verts[forward ? sv0 : sv1].xyz);
@@ -184,7 +170,9 @@ void main() {
         uint k1 = floatBitsToUint(verts[exit_v + 1u].w);
         for (uint k = floatBitsToUint(verts[exit_v].w); k < k1; ++k) {
           uint j = adjacency(k);
-          if (bit(short_base, j) && !bit(used_base, j)) { next = j; break; }
+          uint avail_j = imageLoad(scratch, int(short_base + (j >> 5))).x &
+                         ~imageLoad(scratch, int(used_base + (j >> 5))).x;
+          if (((avail_j >> (j & 31u)) & 1u) != 0u) { next = j; break; }
         }
         if (next == li.seg_count) break;
         cur = next;

@@ -97,6 +97,15 @@ struct PoseF {
 };
 PoseF pose_to_float(const Pose& T);
 
+// The camera centre in the link frame, c = -R^T t, in float (the face test
+// is dot(n, c) > d); the device gets these numbers from the host.
+inline std::array<float, 3> camera_centre(const PoseF& T) {
+  const float* r = T.r;
+  const float* t = T.t;
+  return {-(r[0] * t[0] + r[3] * t[1] + r[6] * t[2]), -(r[1] * t[0] + r[4] * t[1] + r[7] * t[2]),
+          -(r[2] * t[0] + r[5] * t[1] + r[8] * t[2])};
+}
+
 // One sample of a template.
 struct ContourSample {
   Eigen::Vector2f px;     // pixel (0,0 = centre of the top-left pixel)

@@ -37,10 +37,8 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
   const uint32_t n = static_cast<uint32_t>(segs.size());
   const float* r = T.r;
   const float* t = T.t;
-  // Camera centre in the link frame: c = -R^T t.
-  const float c0 = -(r[0] * t[0] + r[3] * t[1] + r[6] * t[2]);
-  const float c1 = -(r[1] * t[0] + r[4] * t[1] + r[7] * t[2]);
-  const float c2 = -(r[2] * t[0] + r[5] * t[1] + r[8] * t[2]);
+  const std::array<float, 3> c = camera_centre(T);
+  const float c0 = c[0], c1 = c[1], c2 = c[2];
 
   auto put = [&](float u, float v, float z, float du, float dv, const Eigen::Vector3f& model) {
     emit(u, v, z);

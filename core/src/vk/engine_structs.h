@@ -5,8 +5,9 @@
 
 namespace linktrack::vk {
 
-constexpr uint32_t kMaxFaces = 4096, kMaxVertices = 4095, kMaxSegments = 8192, kMaxAdjacency = 32768;
-constexpr uint32_t kSegCrease = 0x8000u;
+constexpr uint32_t kChunk = 128;  // segments per engine_classify dispatch
+constexpr uint32_t kMaxVertices = 4095, kMaxSegments = 16384, kMaxAdjacency = 32768;
+constexpr uint32_t kSegCrease = 1u;
 constexpr uint32_t kUniformWindow = 65536;  // bytes each table's binding shows
 
 struct LinkInfoGpu {
@@ -20,14 +21,18 @@ struct TemplateResultGpu {
 };
 static_assert(sizeof(TemplateResultGpu) == 16, "TemplateResult must match GLSL");
 
+struct ClassifyPushGpu {
+  uint32_t seg_base, seg_count, hyp_begin, hyp_count, words, pad0, pad1, pad2;
+};
+static_assert(sizeof(ClassifyPushGpu) == 32, "ClassifyPush must match GLSL");
+
 struct ScorePushGpu {
   int32_t width, height;
   float fx, fy, cx, cy, skew, spacing_px;
   float near_m, inlier_px, occlusion_margin;
-  int32_t use_occlusion;
   uint32_t stride;
   int32_t min_inliers;
-  uint32_t scratch_words, link;
+  uint32_t words, link, total_hyps;
 };
 static_assert(sizeof(ScorePushGpu) == 64, "ScorePush must match GLSL");
 

@@ -1,16 +1,21 @@
-// The device path of the template engine. At construction each link's
-// tables (face planes, vertices with their adjacency offsets, segments,
-// adjacency lists) are packed into one buffer, each table at a 256-byte
-// aligned offset and read through a dynamic uniform-buffer binding; per call
-// the hypotheses and the distance image (and optionally the occlusion image)
-// are uploaded, one engine_score dispatch per link and engine_best run in one
-// submission, and the per-template results come back in one read.
+// The device path of the template engine.
+//
+// At construction each link's tables are packed into one buffer (each at an
+// aligned offset, read through dynamic uniform-buffer bindings): the
+// classification table (both face planes and a flag per segment, padded to
+// whole chunks), the vertices with their adjacency offsets, the segments'
+// vertex pairs and the adjacency lists. Per call the hypotheses (with their
+// camera centres) and the distance image (and optionally the occlusion
+// image) are uploaded; engine_classify runs once per chunk of segments,
+// engine_score once per link, engine_best once — one submission — and the
+// per-template results come back in one read.
 #include <algorithm>
 #include <chrono>
 #include <cstring>
 
 #include "linktrack/error.h"
 #include "linktrack/spv/engine_best.spv.h"
+#include "linktrack/spv/engine_classify.spv.h"
 #include "linktrack/spv/engine_score.spv.h"
 #include "linktrack/vk/buffer.h"
 #include "linktrack/vk/buffer_view.h"
@@ -29,10 +34,12 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 
 constexpr size_t kAlign = 256;  // a multiple of every device's minUniformBufferOffsetAlignment
 size_t align_up(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
+constexpr size_t kChunkBytes = vk::kChunk * 3 * 16;  // a chunk of the classification table
+static_assert(kChunkBytes % kAlign == 0, "chunks must start at aligned offsets");
 
-// Where each of a link's four tables starts in the packed buffer.
-struct TableOffsets {
-  uint32_t faces, vertices, segments, adjacency;
+struct LinkTables {
+  uint32_t classify, vertices, segments, adjacency;  // byte offsets in the packed buffer
+  uint32_t seg_count, words;
 };
 
 class VulkanBackend : public ScoringBackend {
@@ -52,55 +59,69 @@ class VulkanBackend : public ScoringBackend {
     };
     for (size_t l = 0; l < tables.size(); ++l) {
       const ContourTable& t = tables[l];
-      const std::string what = "link " + std::to_string(l) + ": ";
-      if (t.face_planes.size() > vk::kMaxFaces || t.vertices.size() > vk::kMaxVertices ||
-          t.segments.size() > vk::kMaxSegments || t.vertex_segments.size() > vk::kMaxAdjacency)
-        throw DeviceError(what + "the mesh has " + std::to_string(t.face_planes.size()) + " triangles, " +
-                          std::to_string(t.vertices.size()) + " vertices and " + std::to_string(t.segments.size()) +
-                          " edges; the device path takes up to 4096 triangles and 4095 vertices per link "
+      if (t.vertices.size() > vk::kMaxVertices || t.segments.size() > vk::kMaxSegments ||
+          t.vertex_segments.size() > vk::kMaxAdjacency)
+        throw DeviceError("link " + std::to_string(l) + ": the mesh has " + std::to_string(t.vertices.size()) +
+                          " vertices and " + std::to_string(t.segments.size()) +
+                          " edges; the device path takes up to 4095 vertices and 16384 edges per link "
                           "(decimate the mesh, or use device='cpu')");
-      TableOffsets o{};
-      o.faces = append(t.face_planes.data(), t.face_planes.size() * sizeof(float) * 4);
+      LinkTables o{};
+      o.seg_count = static_cast<uint32_t>(t.segments.size());
+      o.words = t.words();
+      const size_t padded = (t.segments.size() + vk::kChunk - 1) / vk::kChunk * vk::kChunk;
+      std::vector<float> cls(padded * 12, 0.f);
+      for (size_t i = 0; i < t.segments.size(); ++i) {
+        const PackedSegment& s = t.segments[i];
+        float* c = &cls[12 * i];
+        std::copy(s.n0, s.n0 + 3, c);
+        c[3] = s.d0;
+        std::copy(s.n1, s.n1 + 3, c + 4);
+        c[7] = s.d1;
+        const uint32_t flags = (s.v1 & kSegmentCrease) ? vk::kSegCrease : 0u;
+        std::memcpy(&c[8], &flags, 4);
+      }
+      o.classify = append(cls.data(), cls.size() * sizeof(float));
       std::vector<float> verts;
       for (size_t v = 0; v <= t.vertices.size(); ++v) {
         const Eigen::Vector3f p = v < t.vertices.size() ? t.vertices[v] : Eigen::Vector3f::Zero();
-        uint32_t adj = t.vertex_offsets[v];
         float adj_bits;
-        std::memcpy(&adj_bits, &adj, 4);
+        std::memcpy(&adj_bits, &t.vertex_offsets[v], 4);
         verts.insert(verts.end(), {p.x(), p.y(), p.z(), adj_bits});
       }
       o.vertices = append(verts.data(), verts.size() * sizeof(float));
       std::vector<uint32_t> segs;
-      for (size_t i = 0; i < t.segments.size(); ++i) {
-        const PackedSegment& s = t.segments[i];
-        const bool crease = s.v1 & kSegmentCrease;
-        segs.push_back(t.segment_faces[i][0] | (crease ? vk::kSegCrease : 0u) | (t.segment_faces[i][1] << 16));
-        segs.push_back(s.v0 | ((s.v1 & kVertexMask) << 16));
-      }
+      for (const PackedSegment& s : t.segments) segs.push_back(s.v0 | ((s.v1 & kVertexMask) << 16));
       o.segments = append(segs.data(), segs.size() * sizeof(uint32_t));
       std::vector<uint16_t> adj(t.vertex_segments.begin(), t.vertex_segments.end());
       o.adjacency = append(adj.data(), adj.size() * sizeof(uint16_t));
-      offsets_.push_back(o);
-      vk::LinkInfoGpu li{};
-      li.seg_count = static_cast<uint32_t>(t.segments.size());
-      li.words = t.words();
-      max_words_ = std::max(max_words_, li.words);
-      link_info_.push_back(li);
+      links_tables_.push_back(o);
+      max_words_ = std::max(max_words_, o.words);
     }
+    // The bit sets' stride: whole chunks, since engine_classify writes all words of its last chunk.
+    max_words_ = (max_words_ + vk::kChunk / 32 - 1) / (vk::kChunk / 32) * (vk::kChunk / 32);
     packed.resize(packed.size() + vk::kUniformWindow);  // every window stays inside the buffer
     tables_ = vk::Buffer(ctx_, packed.size());
     tables_.copy_from_cpu(packed.data(), packed.size());
 
+    // Small workgroups on CPU devices keep both cores busy with few hypotheses.
+    wg_ = ctx_.info().type == "cpu" ? std::max(1u, ctx_.info().subgroup_size) : 64u;
     using B = vk::Binding;
-    score_ = vk::ComputePipeline(ctx_, kEngineScoreSpv, sizeof kEngineScoreSpv,
-                                 {B::UniformBufferDynamic, B::UniformBufferDynamic, B::UniformBufferDynamic,
-                                  B::UniformBufferDynamic, B::StorageBuffer, B::StorageBuffer,
-                                  B::UniformTexelBuffer, B::UniformTexelBuffer, B::UniformTexelBuffer,
-                                  B::StorageBuffer, B::StorageTexelBuffer},
-                                 sizeof(vk::ScorePushGpu), "engine_score");
+    classify_ = vk::ComputePipeline(ctx_, kEngineClassifySpv, sizeof kEngineClassifySpv,
+                                    {B::UniformBufferDynamic, B::UniformTexelBuffer, B::StorageTexelBuffer},
+                                    sizeof(vk::ClassifyPushGpu), "engine_classify", {{1, wg_}});
+    const std::vector<B> score_bindings = {B::UniformBufferDynamic, B::UniformBufferDynamic, B::UniformBufferDynamic,
+                                           B::StorageBuffer,        B::UniformTexelBuffer,  B::UniformTexelBuffer,
+                                           B::UniformTexelBuffer,   B::UniformTexelBuffer,  B::StorageBuffer,
+                                           B::StorageTexelBuffer,   B::StorageTexelBuffer};
+    for (uint32_t occ = 0; occ < 2; ++occ)
+      score_[occ] = vk::ComputePipeline(ctx_, kEngineScoreSpv, sizeof kEngineScoreSpv, score_bindings,
+                                        sizeof(vk::ScorePushGpu), occ ? "engine_score (occlusion)" : "engine_score",
+                                        {{0, occ}, {1, wg_}});
     best_ = vk::ComputePipeline(ctx_, kEngineBestSpv, sizeof kEngineBestSpv, 3, sizeof(vk::ScorePushGpu),
                                 "engine_best");
-    for (uint32_t b = 0; b < 4; ++b) score_.bind(b, tables_, vk::kUniformWindow);
+    classify_.bind(0, tables_, kChunkBytes);
+    for (auto& p : score_)
+      for (uint32_t b = 0; b < 3; ++b) p.bind(b, tables_, vk::kUniformWindow);
     dummy_ = vk::Buffer(ctx_, 16);
     dummy_view_f_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SFLOAT);
     dummy_view_i_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SINT);
@@ -118,52 +139,55 @@ class VulkanBackend : public ScoringBackend {
     const int W = in.camera.width, H = in.camera.height;
 
     // --- upload
-    std::vector<vk::LinkInfoGpu> info = link_info_;
-    size_t n_hyp = 0;
+    std::vector<vk::LinkInfoGpu> info(n_links);
+    std::vector<float> poses;
+    uint32_t n_hyp = 0;
     for (uint32_t l = 0; l < n_links; ++l) {
-      info[l].hyp_begin = static_cast<uint32_t>(n_hyp);
-      info[l].hyp_count = static_cast<uint32_t>(hyps[l].size());
-      n_hyp += hyps[l].size();
+      info[l] = {links_tables_[l].seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), links_tables_[l].words};
+      n_hyp += static_cast<uint32_t>(hyps[l].size());
+      for (const PoseF& T : hyps[l]) {
+        const std::array<float, 3> c = camera_centre(T);
+        poses.insert(poses.end(), {T.r[0], T.r[1], T.r[2], T.t[0], T.r[3], T.r[4], T.r[5], T.t[1], T.r[6], T.r[7],
+                                   T.r[8], T.t[2], c[0], c[1], c[2], 0.f});
+      }
     }
     const size_t n_results = static_cast<size_t>(n_links) * stride;
     const size_t image_bytes = static_cast<size_t>(W) * H * sizeof(float);
-    const uint32_t groups = (stride + 31) / 32;
-    // Three bit sets (contour, short, used) per lane of the dispatch, idle lanes included.
-    const size_t scratch_bytes = static_cast<size_t>(n_links) * groups * 32 * 3 * max_words_ * sizeof(uint32_t);
     links_.reserve(ctx_, info.size() * sizeof(vk::LinkInfoGpu));
-    hyps_.reserve(ctx_, n_hyp * sizeof(PoseF));
     results_.reserve(ctx_, n_results * sizeof(vk::TemplateResultGpu));
     best_buf_.reserve(ctx_, n_links * sizeof(int32_t));
-    if (distance_.size() < image_bytes) {
-      distance_ = vk::Buffer(ctx_, image_bytes);
-      distance_view_ = vk::BufferView(ctx_, distance_, VK_FORMAT_R32_SFLOAT);
-    }
-    if (scratch_.size() < scratch_bytes) {
-      scratch_ = vk::Buffer(ctx_, scratch_bytes);
-      scratch_view_ = vk::BufferView(ctx_, scratch_, VK_FORMAT_R32_UINT);
-    }
+    reserve_view(poses_, poses_view_, poses.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
+    reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
+    reserve_view(contour_bits_, contour_bits_view_, size_t(n_hyp) * max_words_ * 4, VK_FORMAT_R32_UINT);
+    reserve_view(scratch_, scratch_view_, (size_t(n_hyp) + wg_ * n_links) * 2 * max_words_ * 4, VK_FORMAT_R32_UINT);
     links_.copy_from_cpu(info);
-    size_t off = 0;
-    for (const auto& h : hyps) {
-      hyps_.copy_from_cpu(h.data(), h.size() * sizeof(PoseF), off);
-      off += h.size() * sizeof(PoseF);
-    }
+    poses_.copy_from_cpu(poses);
     distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
     const bool occ = in.occlusion != nullptr;
     if (occ) {
-      if (occ_depth_.size() < image_bytes) {
-        occ_depth_ = vk::Buffer(ctx_, image_bytes);
-        occ_label_ = vk::Buffer(ctx_, image_bytes);
-        occ_depth_view_ = vk::BufferView(ctx_, occ_depth_, VK_FORMAT_R32_SFLOAT);
-        occ_label_view_ = vk::BufferView(ctx_, occ_label_, VK_FORMAT_R32_SINT);
-      }
+      reserve_view(occ_depth_, occ_depth_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
+      reserve_view(occ_label_, occ_label_view_, image_bytes, VK_FORMAT_R32_SINT);
       occ_depth_.copy_from_cpu(in.occlusion->depth.ptr<float>(), image_bytes);
       occ_label_.copy_from_cpu(in.occlusion->label.ptr<int>(), image_bytes);
     }
     out.timings.upload_ms = ms_since(t_start);
 
-    // --- dispatch: one scoring dispatch per link, then each link's best, in one submission
+    // --- dispatch: classification per chunk, scoring per link, each link's best; one submission
     const auto t_dispatch = Clock::now();
+    vk::ComputePipeline& score = score_[occ ? 1 : 0];
+    classify_.bind(1, poses_view_);
+    classify_.bind(2, contour_bits_view_);
+    score.bind(3, links_);
+    score.bind(4, poses_view_);
+    score.bind(5, distance_view_);
+    score.bind(6, occ ? occ_depth_view_ : dummy_view_f_);
+    score.bind(7, occ ? occ_label_view_ : dummy_view_i_);
+    score.bind(8, results_);
+    score.bind(9, contour_bits_view_);
+    score.bind(10, scratch_view_);
+    best_.bind(0, links_);
+    best_.bind(1, results_);
+    best_.bind(2, best_buf_);
     vk::ScorePushGpu pc{};
     pc.width = W;
     pc.height = H;
@@ -176,25 +200,27 @@ class VulkanBackend : public ScoringBackend {
     pc.near_m = in.near_m;
     pc.inlier_px = in.inlier_px;
     pc.occlusion_margin = in.occlusion_margin_m;
-    pc.use_occlusion = occ ? 1 : 0;
     pc.stride = stride;
     pc.min_inliers = in.min_inliers;
-    pc.scratch_words = max_words_;
-    score_.bind(4, links_);
-    score_.bind(5, hyps_);
-    score_.bind(6, distance_view_);
-    score_.bind(7, occ ? occ_depth_view_ : dummy_view_f_);
-    score_.bind(8, occ ? occ_label_view_ : dummy_view_i_);
-    score_.bind(9, results_);
-    score_.bind(10, scratch_view_);
-    best_.bind(0, links_);
-    best_.bind(1, results_);
-    best_.bind(2, best_buf_);
+    pc.words = max_words_;
+    pc.total_hyps = n_hyp;
     cmd_.begin();
     for (uint32_t l = 0; l < n_links; ++l) {
+      const LinkTables& o = links_tables_[l];
+      const uint32_t groups = (info[l].hyp_count + wg_ - 1) / wg_;
+      for (uint32_t base = 0; base < o.seg_count; base += vk::kChunk) {
+        vk::ClassifyPushGpu cp{base, std::min(vk::kChunk, o.seg_count - base), info[l].hyp_begin,
+                               info[l].hyp_count, max_words_, 0, 0, 0};
+        cmd_.dispatch(classify_, groups, 1, 1, &cp, sizeof cp,
+                      {o.classify + base / vk::kChunk * static_cast<uint32_t>(kChunkBytes)});
+      }
+    }
+    cmd_.barrier();
+    for (uint32_t l = 0; l < n_links; ++l) {
+      const LinkTables& o = links_tables_[l];
       pc.link = l;
-      const TableOffsets& o = offsets_[l];
-      cmd_.dispatch(score_, groups, 1, 1, &pc, sizeof pc, {o.faces, o.vertices, o.segments, o.adjacency});
+      cmd_.dispatch(score, (info[l].hyp_count + wg_ - 1) / wg_, 1, 1, &pc, sizeof pc,
+                    {o.vertices, o.segments, o.adjacency});
     }
     cmd_.barrier();
     cmd_.dispatch(best_, n_links, 1, 1, &pc, sizeof pc);
@@ -221,15 +247,23 @@ class VulkanBackend : public ScoringBackend {
   }
 
  private:
+  // Grows a texel buffer and its view together.
+  void reserve_view(vk::Buffer& buffer, vk::BufferView& view, size_t bytes, VkFormat format) {
+    if (buffer.valid() && buffer.size() >= bytes && view.valid()) return;
+    buffer = vk::Buffer(ctx_, bytes);
+    view = vk::BufferView(ctx_, buffer, format);
+  }
+
   vk::Context ctx_;
   std::string name_;
-  std::vector<TableOffsets> offsets_;
-  std::vector<vk::LinkInfoGpu> link_info_;  // hypothesis fields filled per call
+  std::vector<LinkTables> links_tables_;
   uint32_t max_words_ = 1;
+  uint32_t wg_ = 8;  // workgroup size of engine_classify and engine_score
   vk::Buffer tables_;
-  vk::Buffer links_, hyps_, distance_, occ_depth_, occ_label_, results_, best_buf_, scratch_, dummy_;
-  vk::BufferView distance_view_, occ_depth_view_, occ_label_view_, scratch_view_, dummy_view_f_, dummy_view_i_;
-  vk::ComputePipeline score_, best_;
+  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, contour_bits_, scratch_, dummy_;
+  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, contour_bits_view_, scratch_view_;
+  vk::BufferView dummy_view_f_, dummy_view_i_;
+  vk::ComputePipeline classify_, score_[2], best_;
   vk::CommandBuffer cmd_;
   std::vector<vk::TemplateResultGpu> results_host_;
 };

@@ -1,0 +1,263 @@
+// Image edges: undistort, Canny, group into chains, distance transform.
+#include "linktrack/edges.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "linktrack/error.h"
+
+namespace linktrack {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+void check_params(const EdgeParams& p) {
+  auto bad = [](const std::string& field, const std::string& why) {
+    throw FormatError("EdgeParams." + field + ": " + why);
+  };
+  if (!std::isfinite(p.blur_sigma) || p.blur_sigma < 0) bad("blur_sigma", "must be >= 0 (0 = no blur)");
+  if (!std::isfinite(p.canny_low) || p.canny_low < 0) bad("canny_low", "must be >= 0");
+  if (!std::isfinite(p.canny_high) || p.canny_high < p.canny_low) bad("canny_high", "must be >= canny_low");
+  if (p.min_segment_px < 0) bad("min_segment_px", "must be >= 0");
+  if (!std::isfinite(p.max_distance_px) || p.max_distance_px <= 0) bad("max_distance_px", "must be positive");
+  if (!std::isfinite(p.min_contrast) || p.min_contrast < 0) bad("min_contrast", "must be >= 0");
+}
+
+// Groups the 8-connected pixels of a binary edge map and keeps the groups
+// of at least min_pixels pixels (255 in `kept`). A flood fill from each
+// unvisited edge pixel: it touches only edge pixels and their neighbours,
+// so it costs little on the ~10 % of pixels Canny marks (0.6 ms on the
+// sample frame, where cv::connectedComponentsWithStats took 1.5 ms and
+// cv::findContours 1.1-1.5 ms).
+void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixels, int& groups, int& dropped) {
+  const int W = edges.cols, H = edges.rows, PW = W + 2;
+  // Padded copy: 1 = unvisited edge pixel, 0 = background or visited; the
+  // one-pixel frame of zeros removes the bounds checks from the walk.
+  std::vector<uint8_t> todo(static_cast<size_t>(PW) * (H + 2), 0);
+  for (int y = 0; y < H; ++y) {
+    const uint8_t* e = edges.ptr<uint8_t>(y);
+    uint8_t* t = &todo[static_cast<size_t>(y + 1) * PW + 1];
+    for (int x = 0; x < W; ++x) t[x] = e[x] != 0;
+  }
+  const int offsets[8] = {-PW - 1, -PW, -PW + 1, -1, 1, PW - 1, PW, PW + 1};
+  kept = cv::Mat::zeros(H, W, CV_8U);
+  pixels = groups = dropped = 0;
+  std::vector<int> stack, members;
+  for (int y = 0; y < H; ++y) {
+    for (int x = 0; x < W; ++x) {
+      const int start = (y + 1) * PW + x + 1;
+      if (!todo[start]) continue;
+      todo[start] = 0;
+      stack.assign(1, start);
+      members.clear();
+      while (!stack.empty()) {
+        const int q = stack.back();
+        stack.pop_back();
+        members.push_back(q);
+        for (int o : offsets)
+          if (todo[q + o]) {
+            todo[q + o] = 0;
+            stack.push_back(q + o);
+          }
+      }
+      if (static_cast<int>(members.size()) < min_pixels) {
+        ++dropped;
+        continue;
+      }
+      ++groups;
+      pixels += static_cast<int>(members.size());
+      for (int q : members) kept.at<uint8_t>(q / PW - 1, q % PW - 1) = 255;
+    }
+  }
+}
+
+// Exact Euclidean distance (pixels) from every pixel to the nearest nonzero
+// pixel of `sites`, clamped at max_d: the separable lower-envelope method
+// of Felzenszwalb and Huttenlocher. Column distances are whole numbers,
+// capped at ceil(max_d) + 1 (which changes no result after the clamp), so
+// the parabola intersections are kept as exact integer fractions and
+// compared by cross-multiplication: no division and no rounding on the
+// critical path. The same distances as OpenCV's DIST_MASK_PRECISE (a test
+// holds the two to each other). Both passes split into independent stripes
+// for OpenCV's thread pool (cv::setNumThreads(1) runs them inline).
+void distance_to_sites(const cv::Mat& sites, float max_d, cv::Mat& out) {
+  const int W = sites.cols, H = sites.rows;
+  const int cap = static_cast<int>(std::ceil(max_d)) + 1;
+  cv::Mat col(H, W, CV_16S);
+  out.create(H, W, CV_32F);
+  const int64_t far2 = int64_t(cap) * cap;
+  // Column pass, by stripes of columns (in row order within a stripe, so
+  // that it runs along memory): down, then up.
+  cv::parallel_for_(cv::Range(0, W), [&](const cv::Range& cols) {
+    const int x0 = cols.start, x1 = cols.end;
+    for (int y = 0; y < H; ++y) {
+      const uint8_t* s = sites.ptr<uint8_t>(y);
+      int16_t* g = col.ptr<int16_t>(y);
+      const int16_t* above = y ? col.ptr<int16_t>(y - 1) : nullptr;
+      for (int x = x0; x < x1; ++x)
+        g[x] = s[x] ? int16_t(0) : int16_t(above ? std::min<int>(above[x] + 1, cap) : cap);
+    }
+    for (int y = H - 2; y >= 0; --y) {
+      int16_t* g = col.ptr<int16_t>(y);
+      const int16_t* below = col.ptr<int16_t>(y + 1);
+      for (int x = x0; x < x1; ++x) g[x] = static_cast<int16_t>(std::min<int>(g[x], below[x] + 1));
+    }
+  });
+  // Row pass, by stripes of rows: the lower envelope of the parabolas
+  // (x - q)^2 + g(q)^2 over the sites q of the row nearer than the cap.
+  // Parabola k rules from z_k = num[k] / den[k] (den > 0) to z_{k+1}.
+  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+    std::vector<int> v(W);
+    std::vector<int64_t> num(W + 1), den(W + 1), f(W);
+    for (int y = rows.start; y < rows.end; ++y) {
+      const int16_t* g = col.ptr<int16_t>(y);
+      float* d = out.ptr<float>(y);
+      int k = -1;
+      for (int q = 0; q < W; ++q) {
+        if (g[q] >= cap) continue;
+        f[q] = int64_t(g[q]) * g[q] + int64_t(q) * q;  // g(q)^2 + q^2: the numerators need only this
+        if (k < 0) {
+          v[k = 0] = q;
+          continue;
+        }
+        // Intersection of parabola q with the top one: (f_q - f_p) / (2 (q - p)).
+        int64_t n = 0, m = 1;
+        while (true) {
+          const int p = v[k];
+          n = f[q] - f[p], m = 2 * int64_t(q - p);
+          if (k == 0 || n * den[k] > num[k] * m) break;  // beyond z_k: the top parabola keeps a piece
+          --k;
+        }
+        ++k;
+        v[k] = q, num[k] = n, den[k] = m;
+      }
+      if (k < 0) {  // no site near this row (squared, like the others: the square root follows)
+        std::fill(d, d + W, static_cast<float>(far2));
+        continue;
+      }
+      for (int x = 0, j = 0; x < W; ++x) {
+        while (j < k && num[j + 1] <= int64_t(x) * den[j + 1]) ++j;
+        const int64_t dx = x - v[j];
+        d[x] = static_cast<float>(std::min(dx * dx + f[v[j]] - int64_t(v[j]) * v[j], far2));
+      }
+    }
+  });
+  cv::sqrt(out, out);
+  cv::min(out, max_d, out);
+}
+
+}  // namespace
+
+EdgeExtractor::EdgeExtractor(const Camera& camera, const EdgeParams& params)
+    : camera_(camera), pinhole_(camera.undistorted()), params_(params) {
+  check_params(params);
+  if (camera.has_distortion()) {
+    cv::Mat K(3, 3, CV_64F), D(1, static_cast<int>(camera.dist().size()), CV_64F);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) K.at<double>(r, c) = camera.K()(r, c);
+    for (size_t i = 0; i < camera.dist().size(); ++i) D.at<double>(0, static_cast<int>(i)) = camera.dist()[i];
+    // Same K as the new camera matrix: the undistorted image keeps the
+    // camera's focal length and centre, so templates project with plain K.
+    // Fixed-point maps (CV_16SC2) make remap about twice as fast as float maps.
+    cv::initUndistortRectifyMap(K, D, cv::noArray(), K, cv::Size(camera.width(), camera.height()), CV_16SC2,
+                                map1_, map2_);
+  }
+}
+
+EdgeResult EdgeExtractor::failed(std::string problem) const {
+  EdgeResult r;
+  const cv::Size size(camera_.width(), camera_.height());
+  r.grey = cv::Mat::zeros(size, CV_8U);
+  r.edges = cv::Mat::zeros(size, CV_8U);
+  r.distance = cv::Mat(size, CV_32F, cv::Scalar(params_.max_distance_px));
+  r.ok = false;
+  r.problem = std::move(problem);
+  return r;
+}
+
+EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
+  const auto t_start = Clock::now();
+  const std::string expected = std::to_string(camera_.width()) + "x" + std::to_string(camera_.height());
+  if (image.empty()) return failed("empty image");
+  if (image.depth() != CV_8U)
+    return failed("image is not 8-bit (OpenCV depth " + std::to_string(image.depth()) + ")");
+  if (image.channels() != 1 && image.channels() != 3 && image.channels() != 4)
+    return failed("image has " + std::to_string(image.channels()) + " channels, expected 1, 3 or 4");
+  // A wrong size is reported rather than thrown: it is a property of the
+  // frame at hand (a corrupt or mixed-up file), and the tracker must go on.
+  if (image.cols != camera_.width() || image.rows != camera_.height())
+    return failed("image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ", the camera is " +
+                  expected);
+
+  EdgeResult r;
+  auto t0 = Clock::now();
+  cv::Mat grey;
+  if (image.channels() == 3)
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  else if (image.channels() == 4)
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  else
+    grey = image;
+  // Blank test on the raw image: after undistortion the black border of the
+  // remap would add contrast that is not in the scene.
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(grey, &lo, &hi);
+  if (hi - lo < params_.min_contrast) {
+    char why[96];
+    std::snprintf(why, sizeof why, "image is blank: grey levels span %g (< min_contrast %g)", hi - lo,
+                  params_.min_contrast);
+    EdgeResult f = failed(why);
+    f.total_ms = ms_since(t_start);
+    return f;
+  }
+  if (!map1_.empty())
+    cv::remap(grey, r.grey, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  else
+    r.grey = grey.clone();  // the caller's buffer may be reused for the next frame
+  r.undistort_ms = ms_since(t0);
+
+  t0 = Clock::now();
+  cv::Mat smooth;
+  if (params_.blur_sigma > 0) {
+    // Kernel cut at 2 sigma (5 taps for sigma 1): against sensor noise that
+    // is enough, and twice as fast as OpenCV's default 3-sigma kernel.
+    const int k = 2 * static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1;
+    cv::GaussianBlur(r.grey, smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
+  } else {
+    smooth = r.grey;
+  }
+  cv::Mat canny;
+  // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
+  cv::Canny(smooth, canny, params_.canny_low, params_.canny_high, 3, true);
+  r.edges_ms = ms_since(t0);
+
+  // Grouping: Canny output is one pixel thin, so an 8-connected group's
+  // pixel count is its length along the chain (junctions join chains into
+  // one group, which is what we want: a contour with a branch is not clutter).
+  t0 = Clock::now();
+  group_edges(canny, params_.min_segment_px, r.edges, r.edge_pixels, r.segments, r.dropped_segments);
+  r.group_ms = ms_since(t0);
+
+  t0 = Clock::now();
+  distance_to_sites(r.edges, static_cast<float>(params_.max_distance_px), r.distance);
+  r.distance_ms = ms_since(t0);
+
+  r.ok = true;
+  if (r.edge_pixels == 0) r.problem = "no edges kept";  // still ok: an empty scene is a valid frame
+  r.total_ms = ms_since(t_start);
+  return r;
+}
+
+}  // namespace linktrack
