@@ -5,7 +5,8 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from . import demo, evaluation, synth
+    from . import demo, evaluation, synth, templates_export
     demo.register(sub)
     synth.register(sub)
     evaluation.register(sub)
+    templates_export.register(sub)
