@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -81,81 +80,6 @@ void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixel
       for (int q : members) kept.at<uint8_t>(q / PW - 1, q % PW - 1) = 255;
     }
   }
-}
-
-// Exact Euclidean distance (pixels) from every pixel to the nearest nonzero
-// pixel of `sites`, clamped at max_d: the separable lower-envelope method
-// of Felzenszwalb and Huttenlocher. Column distances are whole numbers,
-// capped at ceil(max_d) + 1 (which changes no result after the clamp), so
-// the parabola intersections are kept as exact integer fractions and
-// compared by cross-multiplication: no division and no rounding on the
-// critical path. The same distances as OpenCV's DIST_MASK_PRECISE (a test
-// holds the two to each other). Both passes split into independent stripes
-// for OpenCV's thread pool (cv::setNumThreads(1) runs them inline).
-void distance_to_sites(const cv::Mat& sites, float max_d, cv::Mat& out) {
-  const int W = sites.cols, H = sites.rows;
-  const int cap = static_cast<int>(std::ceil(max_d)) + 1;
-  cv::Mat col(H, W, CV_16S);
-  out.create(H, W, CV_32F);
-  const int64_t far2 = int64_t(cap) * cap;
-  // Column pass, by stripes of columns (in row order within a stripe, so
-  // that it runs along memory): down, then up.
-  cv::parallel_for_(cv::Range(0, W), [&](const cv::Range& cols) {
-    const int x0 = cols.start, x1 = cols.end;
-    for (int y = 0; y < H; ++y) {
-      const uint8_t* s = sites.ptr<uint8_t>(y);
-      int16_t* g = col.ptr<int16_t>(y);
-      const int16_t* above = y ? col.ptr<int16_t>(y - 1) : nullptr;
-      for (int x = x0; x < x1; ++x)
-        g[x] = s[x] ? int16_t(0) : int16_t(above ? std::min<int>(above[x] + 1, cap) : cap);
-    }
-    for (int y = H - 2; y >= 0; --y) {
-      int16_t* g = col.ptr<int16_t>(y);
-      const int16_t* below = col.ptr<int16_t>(y + 1);
-      for (int x = x0; x < x1; ++x) g[x] = static_cast<int16_t>(std::min<int>(g[x], below[x] + 1));
-    }
-  });
-  // Row pass, by stripes of rows: the lower envelope of the parabolas
-  // (x - q)^2 + g(q)^2 over the sites q of the row nearer than the cap.
-  // Parabola k rules from z_k = num[k] / den[k] (den > 0) to z_{k+1}.
-  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
-    std::vector<int> v(W);
-    std::vector<int64_t> num(W + 1), den(W + 1), f(W);
-    for (int y = rows.start; y < rows.end; ++y) {
-      const int16_t* g = col.ptr<int16_t>(y);
-      float* d = out.ptr<float>(y);
-      int k = -1;
-      for (int q = 0; q < W; ++q) {
-        if (g[q] >= cap) continue;
-        f[q] = int64_t(g[q]) * g[q] + int64_t(q) * q;  // g(q)^2 + q^2: the numerators need only this
-        if (k < 0) {
-          v[k = 0] = q;
-          continue;
-        }
-        // Intersection of parabola q with the top one: (f_q - f_p) / (2 (q - p)).
-        int64_t n = 0, m = 1;
-        while (true) {
-          const int p = v[k];
-          n = f[q] - f[p], m = 2 * int64_t(q - p);
-          if (k == 0 || n * den[k] > num[k] * m) break;  // beyond z_k: the top parabola keeps a piece
-          --k;
-        }
-        ++k;
-        v[k] = q, num[k] = n, den[k] = m;
-      }
-      if (k < 0) {  // no site near this row (squared, like the others: the square root follows)
-        std::fill(d, d + W, static_cast<float>(far2));
-        continue;
-      }
-      for (int x = 0, j = 0; x < W; ++x) {
-        while (j < k && num[j + 1] <= int64_t(x) * den[j + 1]) ++j;
-        const int64_t dx = x - v[j];
-        d[x] = static_cast<float>(std::min(dx * dx + f[v[j]] - int64_t(v[j]) * v[j], far2));
-      }
-    }
-  });
-  cv::sqrt(out, out);
-  cv::min(out, max_d, out);
 }
 
 }  // namespace
@@ -250,8 +174,14 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   group_edges(canny, params_.min_segment_px, r.edges, r.edge_pixels, r.segments, r.dropped_segments);
   r.group_ms = ms_since(t0);
 
+  // Exact Euclidean distance (OpenCV's precise mask is the Felzenszwalb-
+  // Huttenlocher transform). An own version with integer parabola
+  // intersections was only ~10 % faster here (4.0 vs 4.5 ms): not worth its code.
   t0 = Clock::now();
-  distance_to_sites(r.edges, static_cast<float>(params_.max_distance_px), r.distance);
+  cv::Mat background;
+  cv::bitwise_not(r.edges, background);  // distanceTransform measures to the nearest zero pixel
+  cv::distanceTransform(background, r.distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  cv::min(r.distance, params_.max_distance_px, r.distance);
   r.distance_ms = ms_since(t0);
 
   r.ok = true;

@@ -75,5 +75,7 @@ void bind_sequence(py::module_& m);
 void bind_vk(py::module_& m);
 void bind_render(py::module_& m);
 void bind_engine(py::module_& m);
+void bind_tracker(py::module_& m);
+void bind_tracking_parts(py::module_& m);
 
 }  // namespace linktrack::py_bind

@@ -25,4 +25,6 @@ PYBIND11_MODULE(_core, m) {
   linktrack::py_bind::bind_vk(m);
   linktrack::py_bind::bind_render(m);
   linktrack::py_bind::bind_engine(m);
+  linktrack::py_bind::bind_tracker(m);
+  linktrack::py_bind::bind_tracking_parts(m);
 }

@@ -21,6 +21,9 @@ from ._core import (  # noqa: F401
     Pivot,
     Sequence,
     TemplateEngine,
+    Tracker,
+    default_tracker_config,
+    check_tracker_config,
     read_tracking_output,
     read_tum,
     viewpoint_hypotheses,
@@ -28,6 +31,7 @@ from ._core import (  # noqa: F401
     vulkan_selftest,
     write_tum,
 )
+from ._core import EdgeExtractor, fill_topology, joint_bends_deg, joint_gaps, refine_arm  # noqa: F401
 
 __version__ = "0.1.0"
 

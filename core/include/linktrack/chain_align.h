@@ -1,0 +1,55 @@
+// Chain alignment: all links' poses fitted to the image together, through the
+// kinematic chain. The parameters are one rotation per link about its
+// proximal joint (the base link's joint is the mount), so the joints stay
+// closed by construction and a link seen end-on, whose own silhouette barely
+// fixes its tilt, is held by its neighbours. Damped Gauss-Newton on the
+// distances of every visible link's contour samples to the image edges
+// (bilinear distance image, Tukey weights cut at inlier_px), with a prior
+// that keeps each rotation near its start where the image says little (the
+// roll of a tube, links out of view).
+//
+// This sits between the grid search (method step 12) and the state decision
+// (step 13): the grid finds each link to a degree or two, the chain fit to a
+// fraction of a pixel; topology filling and the cooperative refinement
+// follow.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "linktrack/arm.h"
+#include "linktrack/pose.h"
+#include "linktrack/template_engine.h"
+
+namespace linktrack {
+
+struct ChainAlignParams {
+  int iterations = 10;
+  int recontour_every = 3;    // contours re-extracted at the current poses
+  double inlier_px = 8.0;     // Tukey cut-off
+  double prior_px = 1.0;      // per link: pixels of residual per millimetre of motion at the link's end
+  double roll_prior_scale = 4.0;  // the roll about a link's own axis is held this much harder
+  int max_points = 150;       // samples per link and iteration (thinned evenly)
+  double min_in_image = 0.25; // a link pulls only when this share of its samples is in the image
+  double max_step_deg = 5.0;  // larger rotation steps are scaled down
+};
+
+struct ChainAlignResult {
+  int iterations = 0;
+  double cost_before = 0, cost_after = 0;  // robust image cost (px^2, summed) plus prior
+  std::vector<bool> used;                  // links whose samples pulled
+};
+
+// T_world_link: the start on entry (joints need not be closed: the chain is
+// rebuilt from the base's rotation and each link's rotation), the fit on
+// return. distance: CV_32F of the engine camera's size.
+ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const Pose& T_world_cam,
+                             const cv::Mat& distance, std::vector<Pose>& T_world_link,
+                             const ChainAlignParams& params = {});
+
+// The chain rebuilt from each link's rotation: the base link's proximal
+// point at the mount, each child's proximal point at its parent's distal point.
+std::vector<Pose> close_chain(const Arm& arm, const std::vector<Pose>& T_world_link);
+
+}  // namespace linktrack

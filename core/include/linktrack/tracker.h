@@ -1,0 +1,159 @@
+// The tracker: the online loop of the method (steps 4-16). Per frame, from
+// the camera image and the camera's known pose T_world_camera:
+//   1. edges and their distance transform (EdgeExtractor; undistorted image);
+//   2. prediction of every link from its last poses (known camera motion);
+//   3. every link's templates at the viewpoint grid around its prediction,
+//      scored in one pass of the template engine (Vulkan, or the C++ reference);
+//   4. links whose best template keeps at least min_inliers inliers (and a
+//      good enough score) are tracked: their pose is that hypothesis;
+//   5. the others are filled from the chain (fill_topology);
+//   6. all links are refined together (refine_arm): joints closed, links
+//      near their estimates, tracked links on their edges, joint limits;
+//   7. states: tracked / filled / lost, with score and inliers.
+// Losing the whole arm (too few links tracked) starts a recovery: a wider
+// viewpoint search around the last good poses, then the chain's kinematics
+// from the mount, before links are reported lost. A frame that cannot be used
+// (empty, blank) leaves the state as it was and is reported.
+//
+//   Tracker tracker(arm, camera, TrackerConfig{});
+//   tracker.reset(initial_T_world_link);
+//   TrackStep s = tracker.step(image_bgr, T_world_camera);   // s.poses, s.states, ...
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "linktrack/align.h"
+#include "linktrack/arm.h"
+#include "linktrack/camera.h"
+#include "linktrack/chain_align.h"
+#include "linktrack/edges.h"
+#include "linktrack/pose.h"
+#include "linktrack/refine.h"
+#include "linktrack/sequence.h"
+#include "linktrack/template_engine.h"
+#include "linktrack/viewpoints.h"
+
+namespace linktrack {
+
+// Geometry of the camera rig (step 5): the camera runs on a ring of
+// `ring_radius_m` around the body's vertical axis (world z) at height
+// `ring_height_m`, and pitches within [pitch_min_deg, pitch_max_deg].
+struct RigParams {
+  double ring_radius_m = 0.36;
+  double ring_height_m = -0.12;
+  double pitch_min_deg = -10.0, pitch_max_deg = 80.0;
+};
+
+// Every weight, threshold and grid size of the tracker. JSON round trip:
+// to_json() / TrackerConfig::from_json(); keys missing from a file keep
+// their defaults; unknown keys are an error (a typo would silently change
+// nothing).
+struct TrackerConfig {
+  std::string device;  // "" = default Vulkan device, a device name, or "cpu"
+  EdgeParams edges;
+  EngineParams engine;
+  ViewpointGrid grid{4, 4, 1.5, Pivot::MeshCentre};           // the per-frame search
+  ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
+  // Prediction: "velocity" extrapolates each link's last motion (damped),
+  // "constant" keeps its last world pose.
+  std::string motion_model = "velocity";
+  double velocity_damping = 0.7;
+  // A link is tracked when its best template has at least engine.min_inliers
+  // inliers, at least min_inlier_ratio of its samples inliers, and a score
+  // (truncated chamfer, px) of at most max_score_px.
+  double min_inlier_ratio = 0.35;
+  double max_score_px = 4.5;
+  // ... and at least this fraction of its template's samples inside the
+  // image (a link mostly outside it matches whatever edges the rest hits).
+  double min_in_image = 0.5;
+  // The grid's best replaces the prediction only when it scores better by
+  // this much (px): on a flat score the prediction is the better guess.
+  double switch_margin_px = 0.05;
+  // After the grid search: "chain" fits all links through the kinematic chain
+  // (joint rotations), "links" aligns each tracked link on its own, "none" keeps the grid's poses.
+  std::string alignment = "chain";
+  bool start_from_grid = false;   // the chain fit starts from the grid's best rotations of tracked links (else the prediction)
+  ChainAlignParams chain;
+  AlignParams align;
+  RefineParams refine;
+  int refine_rounds = 1;          // contour re-extraction at the refined poses between rounds
+  int min_tracked_links = 1;      // fewer: the whole arm is lost and recovery starts
+  double lost_after_s = 1.0;      // a link filled this long without a tracked neighbour is lost
+  RigParams rig;
+
+  std::string to_json() const;
+  static TrackerConfig from_json(const std::string& text, const std::string& where);
+  static TrackerConfig from_file(const std::string& path);
+};
+
+// The rig setting that keeps the arm's main part in view (step 5).
+struct RigSuggestion {
+  double ring_angle_deg = 0, pitch_deg = 0;
+  double in_view_fraction = 0;  // of the arm's joint points, seen from the suggested pose
+};
+RigSuggestion suggest_rig(const Arm& arm, const std::vector<Pose>& T_world_link, const Camera& camera,
+                          const RigParams& rig, double current_ring_angle_deg);
+
+struct StepTimings {
+  double edges_ms = 0, predict_ms = 0, match_ms = 0, align_ms = 0, fill_ms = 0, refine_ms = 0, total_ms = 0;
+  EngineTimings engine;
+};
+
+struct TrackStep {
+  int frame = 0;
+  std::vector<Pose> poses;          // T_world_link
+  std::vector<LinkState> states;
+  std::vector<double> scores;       // truncated chamfer of the best template (px); inlier_px when none
+  std::vector<int> inliers;
+  std::vector<std::vector<ContourSample>> contours;  // each link's template at its final pose (for overlays)
+  bool frame_ok = true;             // false: the image could not be used; poses are the prediction
+  std::string problem;
+  bool recovered = false;           // the recovery search ran this frame
+  RigSuggestion rig;
+  StepTimings timings;
+};
+
+class Tracker {
+ public:
+  Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& config = {});
+  ~Tracker();
+  Tracker(Tracker&&) noexcept;
+  Tracker& operator=(Tracker&&) noexcept;
+
+  // T_world_link of every link at the first frame (the known start posture);
+  // fps: the frame rate (for lost_after_s).
+  void reset(const std::vector<Pose>& T_world_link, int frame = 0, double fps = 30.0);
+  // One frame: the image (BGR or grey, the camera's size) and T_world_camera.
+  TrackStep step(const cv::Mat& image, const Pose& T_world_camera);
+
+  const TrackerConfig& config() const { return config_; }
+  const Arm& arm() const { return arm_; }
+  const Camera& camera() const { return camera_; }
+  const std::string& device_name() const;
+  const std::vector<Pose>& poses() const { return poses_; }
+
+ private:
+  std::vector<Pose> predict() const;
+  // Scores the grid around each link's prediction; fills best pose/score per link.
+  void match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
+             const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
+             std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out);
+
+  Arm arm_;
+  Camera camera_;
+  TrackerConfig config_;
+  EdgeExtractor edges_;
+  TemplateEngine engine_;
+  std::vector<Pose> poses_, previous_;
+  std::vector<double> untracked_s_;  // time since each link was last tracked (or bridged)
+  int frame_ = 0;
+  bool have_previous_ = false;
+  double fps_ = 30.0;
+  double ring_angle_deg_ = 0.0;
+};
+
+}  // namespace linktrack

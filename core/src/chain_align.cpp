@@ -1,0 +1,146 @@
+#include "linktrack/chain_align.h"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+
+namespace linktrack {
+
+namespace {
+
+bool sample_distance(const cv::Mat& D, double u, double v, double& d, Eigen::Vector2d& grad) {
+  if (!(u >= 0 && v >= 0 && u <= D.cols - 1.001 && v <= D.rows - 1.001)) return false;
+  const int x = static_cast<int>(u), y = static_cast<int>(v);
+  const double fx = u - x, fy = v - y;
+  const float* r0 = D.ptr<float>(y);
+  const float* r1 = D.ptr<float>(y + 1);
+  const double a = r0[x], b = r0[x + 1], c = r1[x], e = r1[x + 1];
+  d = (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * c + fx * e);
+  grad.x() = (1 - fy) * (b - a) + fy * (e - c);
+  grad.y() = (1 - fx) * (c - a) + fx * (e - b);
+  return true;
+}
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d S;
+  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return S;
+}
+
+}  // namespace
+
+std::vector<Pose> close_chain(const Arm& arm, const std::vector<Pose>& T) {
+  std::vector<Pose> out = T;
+  for (int l : arm.order()) {
+    const Link& link = arm.links()[l];
+    const int p = arm.parent_link(l);
+    const Eigen::Vector3d joint = p < 0 ? arm.base_world() : Eigen::Vector3d(out[p] * arm.links()[p].distal);
+    out[l].translation() = joint - out[l].linear() * link.proximal;
+  }
+  return out;
+}
+
+ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const Pose& T_world_cam,
+                             const cv::Mat& D, std::vector<Pose>& T_world_link, const ChainAlignParams& params) {
+  const int n = arm.num_links();
+  const Camera& cam = engine.camera();
+  const double fx = cam.fx(), fy = cam.fy(), cx = cam.cx(), cy = cam.cy(), sk = cam.K()(0, 1);
+  const Pose T_cam_world = T_world_cam.inverse();
+  const Eigen::Matrix3d Rcw = T_cam_world.linear();
+  ChainAlignResult res;
+  res.used.assign(n, false);
+
+  // The ancestors of every link, itself first (for the Jacobian).
+  std::vector<std::vector<int>> chain(n);
+  for (int l = 0; l < n; ++l)
+    for (int a = l; a >= 0; a = arm.parent_link(a)) chain[l].push_back(a);
+
+  std::vector<Pose> T = close_chain(arm, T_world_link);
+  const std::vector<Pose> start = T;
+  std::vector<std::vector<Eigen::Vector3f>> points(n);
+  auto recontour = [&]() {
+    for (int l = 0; l < n; ++l) {
+      auto s = engine.make_template(l, T_cam_world * T[l]);
+      int inside = 0;
+      for (const auto& q : s) inside += q.px.x() >= 0 && q.px.y() >= 0 && q.px.x() < cam.width() && q.px.y() < cam.height();
+      points[l].clear();
+      res.used[l] = !s.empty() && inside >= params.min_in_image * static_cast<double>(s.size());
+      if (!res.used[l]) continue;
+      const size_t stride = params.max_points > 0 ? std::max<size_t>(1, s.size() / params.max_points) : 1;
+      for (size_t i = 0; i < s.size(); i += stride) points[l].push_back(s[i].model);
+    }
+  };
+  // Each link's lever for the prior: a rotation moves its distal end by length * angle.
+  std::vector<double> lever(n);
+  for (int l = 0; l < n; ++l) lever[l] = std::max(0.01, arm.links()[l].length());
+
+  const int dim = 3 * n;
+  Eigen::VectorXd total = Eigen::VectorXd::Zero(dim);  // rotations applied since the start
+  for (int it = 0; it < params.iterations; ++it) {
+    if (it % std::max(1, params.recontour_every) == 0) recontour();
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(dim, dim);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(dim);
+    double cost = 0;
+    for (int l = 0; l < n; ++l) {
+      if (!res.used[l]) continue;
+      const Link& link = arm.links()[l];
+      for (const Eigen::Vector3f& pm : points[l]) {
+        const Eigen::Vector3d xw = T[l] * pm.cast<double>();
+        const Eigen::Vector3d xc = T_cam_world * xw;
+        if (xc.z() <= 1e-3) continue;
+        const double iz = 1.0 / xc.z();
+        const double u = fx * xc.x() * iz + sk * xc.y() * iz + cx, v = fy * xc.y() * iz + cy;
+        double d;
+        Eigen::Vector2d grad;
+        if (!sample_distance(D, u, v, d, grad)) continue;
+        if (d >= params.inlier_px) {
+          cost += params.inlier_px * params.inlier_px;
+          continue;
+        }
+        const double q = 1.0 - (d / params.inlier_px) * (d / params.inlier_px);
+        const double w = q * q;
+        cost += d * d;
+        Eigen::Matrix<double, 2, 3> Jp;
+        Jp << fx * iz, sk * iz, -(fx * xc.x() + sk * xc.y()) * iz * iz, 0, fy * iz, -fy * xc.y() * iz * iz;
+        const Eigen::RowVector3d Jx = grad.transpose() * Jp * Rcw;  // d(distance)/d(world point)
+        // x moves with link a's rotation (about a's proximal joint) through
+        // the vector from that joint to x along the chain.
+        Eigen::Matrix<double, 1, Eigen::Dynamic> J = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(1, dim);
+        for (size_t k = 0; k < chain[l].size(); ++k) {
+          const int a = chain[l][k];
+          const Link& la = arm.links()[a];
+          const Eigen::Vector3d lever_vec =
+              k == 0 ? Eigen::Vector3d(T[l].linear() * (pm.cast<double>() - link.proximal))
+                     : Eigen::Vector3d(T[a].linear() * (la.distal - la.proximal));
+          J.segment<3>(3 * a) = -Jx * skew(lever_vec);
+        }
+        H += w * J.transpose() * J;
+        g += w * J.transpose() * d;
+      }
+    }
+    // Prior: each rotation from its start costs like moving the link's end,
+    // its roll (about the link's own axis) roll_prior_scale times more.
+    for (int l = 0; l < n; ++l) {
+      const Eigen::Vector3d axis = (T[l].linear() * (arm.links()[l].distal - arm.links()[l].proximal)).normalized();
+      const double w = params.prior_px * 1000.0 * lever[l];
+      Eigen::Matrix3d P = w * w * (Eigen::Matrix3d::Identity() +
+                                   (params.roll_prior_scale * params.roll_prior_scale - 1.0) * axis * axis.transpose());
+      H.block<3, 3>(3 * l, 3 * l) += P;
+      g.segment<3>(3 * l) += P * total.segment<3>(3 * l);
+      cost += total.segment<3>(3 * l).dot(P * total.segment<3>(3 * l));
+    }
+    if (it == 0) res.cost_before = cost;
+    res.cost_after = cost;
+    Eigen::VectorXd step = -(H + 1e-9 * Eigen::MatrixXd::Identity(dim, dim)).ldlt().solve(g);
+    const double max_rot = step.cwiseAbs().maxCoeff() * 180.0 / M_PI;
+    if (max_rot > params.max_step_deg) step *= params.max_step_deg / max_rot;
+    for (int l = 0; l < n; ++l) T[l].linear() = exp_so3(step.segment<3>(3 * l)) * T[l].linear();
+    T = close_chain(arm, T);
+    total += step;
+    res.iterations = it + 1;
+    if (max_rot < 1e-3) break;
+  }
+  T_world_link = T;
+  return res;
+}
+
+}  // namespace linktrack

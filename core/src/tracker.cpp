@@ -1,0 +1,287 @@
+#include "linktrack/tracker.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "linktrack/error.h"
+#include "linktrack/topology.h"
+
+namespace linktrack {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+// The pose a fraction `f` of the way from identity to the rigid motion D.
+Pose scale_motion(const Pose& D, double f) {
+  Pose out = Pose::Identity();
+  out.linear() = exp_so3(f * log_so3(D.rotation()));
+  out.translation() = f * D.translation();
+  return out;
+}
+
+// Truncated chamfer score and inliers of samples against a distance image.
+void score_samples(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
+                   double& score, int& inliers, int& count) {
+  double sum = 0;
+  inliers = count = 0;
+  for (const auto& s : samples) {
+    const int x = static_cast<int>(std::floor(s.px.x() + 0.5f)), y = static_cast<int>(std::floor(s.px.y() + 0.5f));
+    if (x < 0 || y < 0 || x >= distance.cols || y >= distance.rows) continue;
+    const double d = distance.at<float>(y, x);
+    ++count;
+    if (d <= inlier_px) ++inliers, sum += d;
+    else sum += inlier_px;
+  }
+  score = count ? sum / count : inlier_px;
+}
+
+}  // namespace
+
+Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& config)
+    : arm_(arm),
+      camera_(camera),
+      config_(config),
+      edges_(camera, config.edges),
+      engine_(arm, edges_.pinhole(), config.engine, config.device) {
+  poses_.assign(arm.num_links(), Pose::Identity());
+  previous_ = poses_;
+  untracked_s_.assign(arm.num_links(), 0.0);
+}
+
+Tracker::~Tracker() = default;
+Tracker::Tracker(Tracker&&) noexcept = default;
+Tracker& Tracker::operator=(Tracker&&) noexcept = default;
+
+const std::string& Tracker::device_name() const { return engine_.device_name(); }
+
+void Tracker::reset(const std::vector<Pose>& T_world_link, int frame, double fps) {
+  if (static_cast<int>(T_world_link.size()) != arm_.num_links())
+    throw FormatError("Tracker.reset: " + std::to_string(T_world_link.size()) + " poses for an arm of " +
+                      std::to_string(arm_.num_links()) + " links");
+  if (!(fps > 0)) throw FormatError("Tracker.reset: fps must be positive");
+  poses_ = previous_ = T_world_link;
+  have_previous_ = false;
+  untracked_s_.assign(arm_.num_links(), 0.0);
+  frame_ = frame;
+  fps_ = fps;
+}
+
+std::vector<Pose> Tracker::predict() const {
+  if (config_.motion_model != "velocity" || !have_previous_) return poses_;
+  std::vector<Pose> out(poses_.size());
+  for (size_t l = 0; l < poses_.size(); ++l) {
+    const Pose D = poses_[l] * previous_[l].inverse();  // last motion, world frame
+    out[l] = scale_motion(D, config_.velocity_damping) * poses_[l];
+  }
+  return out;
+}
+
+void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
+                    const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
+                    std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out) {
+  const int n = arm_.num_links();
+  const Pose T_cam_world = T_world_cam.inverse();
+  std::vector<std::vector<Pose>> hyps(n);
+  for (int l = 0; l < n; ++l)
+    hyps[l] = viewpoint_hypotheses(T_cam_world * predicted[l], grid_pivot(arm_.links()[l], grid.pivot), grid);
+  ScoreResult r = engine_.score(edges.distance, hyps);
+  out.timings.engine = r.timings;
+  const int centre = grid.index(0, 0);
+  for (int l = 0; l < n; ++l) {
+    int b = r.best[l];
+    if (b < 0) continue;
+    const size_t row = static_cast<size_t>(l) * r.num_hypotheses;
+    if (b != centre && r.inliers[row + centre] >= config_.engine.min_inliers &&
+        r.score[row + centre] <= r.score[row + b] + config_.switch_margin_px)
+      b = centre;
+    const size_t k = row + b;
+    const bool good = r.samples[k] > 0 &&
+                      r.inliers[k] >= config_.min_inlier_ratio * r.samples[k] && r.score[k] <= config_.max_score_px;
+    if (!good) continue;
+    // The share of the template inside the image (the engine counts only those).
+    const auto tmpl = engine_.make_template(l, hyps[l][b]);
+    const Camera& cam = engine_.camera();
+    int inside = 0;
+    for (const auto& s : tmpl)
+      inside += s.px.x() >= -0.5f && s.px.y() >= -0.5f && s.px.x() < cam.width() - 0.5f && s.px.y() < cam.height() - 0.5f;
+    if (tmpl.empty() || inside < config_.min_in_image * static_cast<double>(tmpl.size())) continue;
+    tracked[l] = true;
+    best[l] = T_world_cam * hyps[l][b];
+    scores[l] = r.score[k];
+    inliers[l] = r.inliers[k];
+  }
+}
+
+TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
+  const auto t0 = Clock::now();
+  const int n = arm_.num_links();
+  TrackStep out;
+  out.frame = frame_++;
+
+  auto t = Clock::now();
+  const EdgeResult edges = edges_.process(image);
+  out.timings.edges_ms = ms_since(t);
+
+  t = Clock::now();
+  const std::vector<Pose> predicted = predict();
+  out.timings.predict_ms = ms_since(t);
+
+  if (!edges.ok) {
+    // Nothing to see: report the prediction, keep the state for the next frame.
+    out.frame_ok = false;
+    out.problem = edges.problem;
+    out.poses = predicted;
+    out.states.assign(n, LinkState::Filled);
+    out.scores.assign(n, config_.engine.inlier_px);
+    out.inliers.assign(n, 0);
+    out.contours.assign(n, {});
+    out.timings.total_ms = ms_since(t0);
+    return out;
+  }
+
+  // Steps 6-13: match every link, keep the well-matched ones.
+  t = Clock::now();
+  std::vector<Pose> est = predicted;
+  std::vector<bool> tracked(n, false);
+  std::vector<double> scores(n, config_.engine.inlier_px);
+  std::vector<int> inliers(n, 0);
+  match(edges, T_world_cam, predicted, config_.grid, est, tracked, scores, inliers, out);
+  int n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
+  if (n_tracked < config_.min_tracked_links) {
+    // The arm is lost: search wider around the last good poses.
+    out.recovered = true;
+    match(edges, T_world_cam, poses_, config_.recovery_grid, est, tracked, scores, inliers, out);
+    n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
+  }
+  out.timings.match_ms = ms_since(t);
+
+  // Below the grid's step: every link through the chain, or each tracked link alone.
+  t = Clock::now();
+  const Pose T_cam_world = T_world_cam.inverse();
+  if (config_.alignment == "chain") {
+    std::vector<Pose> start = predicted;
+    for (int l = 0; l < n; ++l)
+      if (tracked[l] && config_.start_from_grid) start[l].linear() = est[l].linear();
+    align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain);
+    // A link stays tracked when it also sits well at the fitted pose.
+    for (int l = 0; l < n; ++l) {
+      if (!tracked[l]) continue;
+      double sc = 0;
+      int inl = 0, cnt = 0;
+      score_samples(engine_.make_template(l, T_cam_world * start[l]), edges.distance, config_.engine.inlier_px, sc,
+                    inl, cnt);
+      tracked[l] = cnt > 0 && sc <= config_.max_score_px && inl >= config_.min_inlier_ratio * cnt &&
+                   inl >= config_.engine.min_inliers;
+    }
+    est = start;
+  } else if (config_.alignment == "links") {
+    for (int l = 0; l < n; ++l) {
+      if (!tracked[l]) continue;
+      AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est[l], config_.align);
+      est[l] = T_world_cam * a.T_cam_link;
+    }
+  }
+  out.timings.align_ms = ms_since(t);
+
+  // Step 14: the others from the chain (from the mount when nothing is tracked).
+  t = Clock::now();
+  fill_topology(arm_, tracked, predicted, est);
+  out.timings.fill_ms = ms_since(t);
+
+  // Step 15: all links together, tracked links held to their edges.
+  t = Clock::now();
+  for (int round = 0; round < config_.refine_rounds; ++round) {
+    std::vector<RefineLinkInput> in(n);
+    for (int l = 0; l < n; ++l) {
+      if (!tracked[l]) continue;
+      in[l].tracked = true;
+      for (const auto& s : engine_.make_template(l, T_cam_world * est[l])) in[l].model_points.push_back(s.model);
+    }
+    refine_arm(arm_, edges_.pinhole(), T_world_cam, edges.distance, in, est, config_.refine);
+  }
+  out.timings.refine_ms = ms_since(t);
+
+  // Step 16: states and scores at the final poses.
+  const double dt = 1.0 / fps_;
+  out.poses = est;
+  out.states.resize(n);
+  out.scores.resize(n);
+  out.inliers.resize(n);
+  out.contours.resize(n);
+  for (int l = 0; l < n; ++l) {
+    out.contours[l] = engine_.make_template(l, T_cam_world * est[l]);
+    int count = 0;
+    score_samples(out.contours[l], edges.distance, config_.engine.inlier_px, out.scores[l], out.inliers[l], count);
+    if (tracked[l]) {
+      out.states[l] = LinkState::Tracked;
+      untracked_s_[l] = 0;
+      continue;
+    }
+    // A filled link between two tracked neighbours is pinned by both joints.
+    const int parent = arm_.parent_link(l);
+    bool child_tracked = false;
+    for (int jk : arm_.child_joints(l)) child_tracked |= tracked[arm_.joints()[jk].child];
+    const bool bridged = (parent < 0 || tracked[parent]) && child_tracked;
+    untracked_s_[l] = bridged ? 0 : untracked_s_[l] + dt;
+    out.states[l] = untracked_s_[l] > config_.lost_after_s ? LinkState::Lost : LinkState::Filled;
+  }
+
+  previous_ = poses_;
+  poses_ = est;
+  have_previous_ = true;
+  out.rig = suggest_rig(arm_, est, edges_.pinhole(), config_.rig, ring_angle_deg_);
+  out.timings.total_ms = ms_since(t0);
+  return out;
+}
+
+RigSuggestion suggest_rig(const Arm& arm, const std::vector<Pose>& T_world_link, const Camera& camera,
+                          const RigParams& rig, double current_ring_angle_deg) {
+  // The arm's main part: its joint points (proximal and distal of every link).
+  std::vector<Eigen::Vector3d> pts;
+  for (int l = 0; l < arm.num_links(); ++l) {
+    pts.push_back(T_world_link[l] * arm.links()[l].proximal);
+    pts.push_back(T_world_link[l] * arm.links()[l].distal);
+  }
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& p : pts) centre += p;
+  centre /= static_cast<double>(pts.size());
+  // The arm's horizontal sway: seen side-on, its bend shows best, so the
+  // ring angle is perpendicular to it, on the side nearer the current angle.
+  Eigen::Vector2d sway = (centre - pts.front()).head<2>();
+  double angle = current_ring_angle_deg;
+  if (sway.norm() > 1e-3) {
+    const double a = std::atan2(sway.y(), sway.x()) * 180.0 / M_PI;
+    double best = a + 90.0, alt = a - 90.0;
+    auto wrap = [](double d) { return std::remainder(d, 360.0); };
+    if (std::abs(wrap(alt - current_ring_angle_deg)) < std::abs(wrap(best - current_ring_angle_deg))) best = alt;
+    angle = wrap(best);
+  }
+  const double rad = angle * M_PI / 180.0;
+  const Eigen::Vector3d cam(rig.ring_radius_m * std::cos(rad), rig.ring_radius_m * std::sin(rad), rig.ring_height_m);
+  // Pitch: the angle below the horizon that centres the arm (positive = down).
+  const Eigen::Vector3d to = centre - cam;
+  double pitch = std::atan2(-to.z(), to.head<2>().norm()) * 180.0 / M_PI;
+  pitch = std::clamp(pitch, rig.pitch_min_deg, rig.pitch_max_deg);
+  // How much of the arm that camera sees (looking at the centre at that pitch).
+  const Eigen::Vector3d horiz = Eigen::Vector3d(-cam.x(), -cam.y(), 0).normalized();
+  const double pr = pitch * M_PI / 180.0;
+  const Eigen::Vector3d z = (std::cos(pr) * horiz - std::sin(pr) * Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d x = z.cross(-Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  int inside = 0;
+  for (const auto& p : pts) {
+    const Eigen::Vector3d d = p - cam;
+    const Eigen::Vector2d px = camera.project_pinhole({d.dot(x), d.dot(y), d.dot(z)});
+    inside += px.allFinite() && px.x() >= 0 && px.y() >= 0 && px.x() < camera.width() && px.y() < camera.height();
+  }
+  RigSuggestion s;
+  s.ring_angle_deg = angle;
+  s.pitch_deg = pitch;
+  s.in_view_fraction = pts.empty() ? 0 : static_cast<double>(inside) / pts.size();
+  return s;
+}
+
+}  // namespace linktrack

@@ -1,0 +1,190 @@
+// Image edges: what is kept, what is dropped as clutter, the distance image,
+// undistortion, unusable images, and the time per frame on the sample.
+#include "linktrack/edges.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include <opencv2/imgproc.hpp>
+
+#include "engine_fixtures.h"
+#include "linktrack/error.h"
+#include "linktrack/sequence.h"
+#include "test_util.h"
+
+namespace linktrack {
+namespace {
+
+// A grey scene: a bright rectangle (long edges) and a few 2x2 specks (clutter).
+cv::Mat scene(int w = 640, int h = 480) {
+  cv::Mat im(h, w, CV_8UC3, cv::Scalar(60, 60, 60));
+  cv::rectangle(im, cv::Rect(200, 150, 240, 180), cv::Scalar(200, 200, 200), cv::FILLED);
+  for (int i = 0; i < 5; ++i)
+    cv::rectangle(im, cv::Rect(40 + 100 * i, 60, 2, 2), cv::Scalar(220, 220, 220), cv::FILLED);
+  return im;
+}
+
+TEST(EdgeExtractor, KeepsLongEdgesDropsSpecksAndMeasuresDistance) {
+  EdgeExtractor ex(test::test_camera());
+  EdgeResult r = ex.process(scene());
+  ASSERT_TRUE(r.ok) << r.problem;
+  ASSERT_EQ(r.distance.type(), CV_32F);
+  ASSERT_EQ(r.distance.size(), cv::Size(640, 480));
+  ASSERT_EQ(r.edges.type(), CV_8U);
+  ASSERT_EQ(r.grey.type(), CV_8U);
+  // The rectangle's left side lies between x = 199 and 200: an edge pixel within a pixel of it.
+  EXPECT_LE(r.distance.at<float>(240, 200), 1.0f);
+  EXPECT_LE(r.distance.at<float>(240, 199), 1.0f);
+  // 10 px inside the rectangle (its nearest side is the left one).
+  EXPECT_NEAR(r.distance.at<float>(240, 210), 10.f, 1.1f);
+  // The specks are dropped: near them the distance is that to the rectangle (or the clamp).
+  EXPECT_GT(r.distance.at<float>(61, 141), 40.f);
+  EXPECT_EQ(r.edges.at<uint8_t>(60, 140), 0);
+  EXPECT_GE(r.dropped_segments, 5);
+  // Far from everything: clamped.
+  EXPECT_FLOAT_EQ(r.distance.at<float>(470, 10), 50.f);
+  double mx = 0;
+  cv::minMaxLoc(r.distance, nullptr, &mx);
+  EXPECT_LE(mx, 50.0);
+
+  // With min_segment_px = 0 the specks stay.
+  EdgeParams p;
+  p.min_segment_px = 0;
+  EdgeResult all = EdgeExtractor(test::test_camera(), p).process(scene());
+  EXPECT_LT(all.distance.at<float>(61, 141), 2.f);
+  EXPECT_GT(all.edge_pixels, r.edge_pixels);
+}
+
+TEST(EdgeExtractor, DistanceIsExactEuclidean) {
+  // One vertical edge: the distance at (x, y) is |x - x_edge| within the precise mask's accuracy.
+  cv::Mat im(480, 640, CV_8U, cv::Scalar(30));
+  im.colRange(320, 640).setTo(200);
+  EdgeParams p;
+  p.max_distance_px = 1000;
+  EdgeResult r = EdgeExtractor(test::test_camera(), p).process(im);
+  ASSERT_TRUE(r.ok);
+  int edge_x = -1;
+  for (int x = 0; x < 640; ++x)
+    if (r.edges.at<uint8_t>(240, x)) edge_x = x;
+  ASSERT_TRUE(edge_x == 319 || edge_x == 320) << edge_x;
+  for (int d : {3, 17, 100})
+    EXPECT_NEAR(r.distance.at<float>(240, edge_x - d), static_cast<float>(d), 0.05f) << d;
+}
+
+TEST(EdgeExtractor, UnusableImagesAreReportedNotThrown) {
+  EdgeExtractor ex(test::test_camera());
+  auto check = [&](const cv::Mat& im, const std::string& text) {
+    EdgeResult r = ex.process(im);
+    EXPECT_FALSE(r.ok) << text;
+    EXPECT_NE(r.problem.find(text), std::string::npos) << "problem was: " << r.problem;
+    ASSERT_EQ(r.distance.size(), cv::Size(640, 480));
+    ASSERT_EQ(r.distance.type(), CV_32F);
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(r.distance, &lo, &hi);
+    EXPECT_EQ(lo, 50.0);
+    EXPECT_EQ(hi, 50.0);
+    EXPECT_EQ(cv::countNonZero(r.edges), 0);
+  };
+  check(cv::Mat(), "empty");
+  check(cv::Mat(480, 640, CV_8UC3, cv::Scalar(0, 0, 0)), "blank");
+  cv::Mat nearly(480, 640, CV_8U, cv::Scalar(100));
+  nearly.at<uint8_t>(10, 10) = 103;
+  check(nearly, "blank");
+  check(cv::Mat(240, 320, CV_8UC3, cv::Scalar(0, 0, 0)), "320x240");
+  check(cv::Mat(480, 640, CV_32F, cv::Scalar(0)), "8-bit");
+  check(cv::Mat(480, 640, CV_8UC2, cv::Scalar(0, 0)), "channels");
+  // A uniform but textured-free image with contrast is fine, just empty.
+  cv::Mat ramp(480, 640, CV_8U);
+  for (int x = 0; x < 640; ++x) ramp.col(x).setTo(x * 40 / 640);
+  EdgeResult r = ex.process(ramp);
+  EXPECT_TRUE(r.ok) << r.problem;
+}
+
+TEST(EdgeExtractor, BadParametersNameTheField) {
+  EdgeParams p;
+  p.blur_sigma = -1;
+  EXPECT_THROW_MSG(EdgeExtractor(test::test_camera(), p), FormatError, "blur_sigma");
+  p = {};
+  p.canny_high = 10;
+  EXPECT_THROW_MSG(EdgeExtractor(test::test_camera(), p), FormatError, "canny_high");
+  p = {};
+  p.max_distance_px = 0;
+  EXPECT_THROW_MSG(EdgeExtractor(test::test_camera(), p), FormatError, "max_distance_px");
+  p = {};
+  p.min_segment_px = -3;
+  EXPECT_THROW_MSG(EdgeExtractor(test::test_camera(), p), FormatError, "min_segment_px");
+}
+
+TEST(EdgeExtractor, UndistortsSoThatPinholeProjectionHitsTheEdges) {
+  // Bright discs drawn where the distorted camera sees 3D points near the
+  // image corners (where k1 moves them by many pixels): after process() their
+  // edge rings are centred on the pinhole projections.
+  Eigen::Matrix3d K;
+  K << 500, 0, 319.5, 0, 500, 239.5, 0, 0, 1;
+  Camera cam(K, {-0.3, 0.1, 0.0, 0.0, 0.0}, 640, 480);
+  EdgeExtractor ex(cam);
+  EXPECT_FALSE(ex.pinhole().has_distortion());
+  EXPECT_EQ(ex.pinhole().K(), K);
+  std::vector<Eigen::Vector3d> pts = {{-0.5, -0.36, 1.0}, {0.5, 0.36, 1.0}, {0.5, -0.3, 1.0}, {0.0, 0.0, 1.0}};
+  cv::Mat im(480, 640, CV_8U, cv::Scalar(40));
+  for (const auto& P : pts) {
+    Eigen::Vector2d d = cam.project(P);
+    cv::circle(im, cv::Point(cvRound(d.x()), cvRound(d.y())), 7, cv::Scalar(220), cv::FILLED);
+  }
+  EdgeResult r = ex.process(im);
+  ASSERT_TRUE(r.ok) << r.problem;
+  for (const auto& P : pts) {
+    Eigen::Vector2d want = cam.project_pinhole(P), distorted = cam.project(P);
+    // Centroid of the edge pixels in a window about the expected centre.
+    double sx = 0, sy = 0;
+    int n = 0;
+    for (int y = std::max(0, int(want.y()) - 15); y < std::min(480, int(want.y()) + 16); ++y)
+      for (int x = std::max(0, int(want.x()) - 15); x < std::min(640, int(want.x()) + 16); ++x)
+        if (r.edges.at<uint8_t>(y, x)) sx += x, sy += y, ++n;
+    ASSERT_GT(n, 20) << "no ring near " << want.transpose() << " (distorted at " << distorted.transpose() << ")";
+    EXPECT_NEAR(sx / n, want.x(), 1.0);
+    EXPECT_NEAR(sy / n, want.y(), 1.0);
+  }
+  // The corner points moved by more than the ring's size: the test would fail without undistortion.
+  EXPECT_GT((cam.project(pts[0]) - cam.project_pinhole(pts[0])).norm(), 15.0);
+}
+
+TEST(EdgeExtractor, SampleFrameTiming) {
+  const std::string dir = test::shared_dir();
+  if (dir.empty()) GTEST_SKIP() << "no shared folder";
+  const std::string seq_dir = dir + "/data/sample-snake8";
+  Sequence seq = Sequence::open(seq_dir);
+  EdgeExtractor ex(seq.camera());
+  cv::Mat im = seq.image(10);
+  EdgeResult r = ex.process(im);
+  ASSERT_TRUE(r.ok) << r.problem;
+  EXPECT_GT(r.edge_pixels, 500);
+  // Median of repeated runs, as a rough figure (the shared machine is
+  // noisy), single-threaded and with OpenCV's default thread pool.
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  const int threads = cv::getNumThreads();
+  std::vector<double> total;
+  for (int t : {1, threads}) {
+    cv::setNumThreads(t);
+    std::vector<double> und, edg, grp, dst;
+    total.clear();
+    for (int i = 0; i < 15; ++i) {
+      EdgeResult q = ex.process(im);
+      total.push_back(q.total_ms), und.push_back(q.undistort_ms), edg.push_back(q.edges_ms);
+      grp.push_back(q.group_ms), dst.push_back(q.distance_ms);
+    }
+    std::printf("[ timing   ] edges 640x480 sample frame, %d thread(s): total %.2f ms (grey+undistort %.2f, "
+                "blur+canny %.2f, group %.2f, distance %.2f); %d edge px in %d chains, %d dropped\n",
+                t, median(total), median(und), median(edg), median(grp), median(dst), r.edge_pixels, r.segments,
+                r.dropped_segments);
+  }
+  cv::setNumThreads(threads);
+  EXPECT_LT(median(total), 60.0);  // generous: catches a pathological slow-down, not noise
+}
+
+}  // namespace
+}  // namespace linktrack
