@@ -113,6 +113,8 @@ void bind_tracker(py::module_& m) {
            }),
            py::arg("arm"), py::arg("camera"), py::arg("config") = py::none())
       .def_property_readonly("device_name", &Tracker::device_name)
+      .def_property_readonly("camera", &Tracker::camera)
+      .def_property_readonly("arm", &Tracker::arm, py::return_value_policy::reference_internal)
       .def_property_readonly("config", [](const Tracker& t) { return t.config().to_json(); })
       .def_property_readonly("poses", [](const Tracker& t) { return poses_to_numpy(t.poses()); })
       .def("reset", [](Tracker& t, py::object poses, int frame, double fps) {

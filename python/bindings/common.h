@@ -76,6 +76,7 @@ void bind_vk(py::module_& m);
 void bind_render(py::module_& m);
 void bind_engine(py::module_& m);
 void bind_tracker(py::module_& m);
+void bind_video(py::module_& m);
 void bind_tracking_parts(py::module_& m);
 
 }  // namespace linktrack::py_bind

@@ -26,5 +26,6 @@ PYBIND11_MODULE(_core, m) {
   linktrack::py_bind::bind_render(m);
   linktrack::py_bind::bind_engine(m);
   linktrack::py_bind::bind_tracker(m);
+  linktrack::py_bind::bind_video(m);
   linktrack::py_bind::bind_tracking_parts(m);
 }

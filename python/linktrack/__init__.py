@@ -38,3 +38,4 @@ __version__ = "0.1.0"
 # The scripting layer on top of the core.
 from .armgen import make_snake_arm  # noqa: E402,F401
 from .evaluation import evaluate, evaluate_baseline  # noqa: E402,F401
+from .tracking import track_sequence  # noqa: E402,F401

@@ -5,8 +5,9 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from . import demo, evaluation, synth, templates_export
+    from . import demo, evaluation, synth, tracking, templates_export
     demo.register(sub)
+    tracking.register(sub)
     synth.register(sub)
     evaluation.register(sub)
     templates_export.register(sub)
