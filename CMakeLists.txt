@@ -14,6 +14,15 @@ endif()
 option(LINKTRACK_BUILD_TESTS "Build the C++ tests" ON)
 option(LINKTRACK_BUILD_PYTHON "Build the Python module" ON)
 option(LINKTRACK_BUILD_TOOLS "Build the C++ tools and example" ON)
+# Wheel builds (scikit-build) install the Python module only; plain builds
+# install the C++ library and its CMake package (see core/CMakeLists.txt).
+if(SKBUILD)
+  set(LINKTRACK_INSTALL_DEFAULT OFF)
+else()
+  set(LINKTRACK_INSTALL_DEFAULT ON)
+endif()
+option(LINKTRACK_INSTALL "Install the C++ library, its headers and the CMake package (find_package(linktrack))"
+       ${LINKTRACK_INSTALL_DEFAULT})
 
 find_package(Vulkan REQUIRED)
 find_program(GLSLANG_VALIDATOR NAMES glslangValidator glslang REQUIRED

@@ -57,16 +57,21 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   std::vector<Pose> T = close_chain(arm, T_world_link);
   const std::vector<Pose> start = T;
   std::vector<std::vector<Eigen::Vector3f>> points(n);
+  std::vector<std::vector<Eigen::Vector2f>> normals(n);  // image normal of the contour at each point
   auto recontour = [&]() {
     for (int l = 0; l < n; ++l) {
       auto s = engine.make_template(l, T_cam_world * T[l]);
       int inside = 0;
       for (const auto& q : s) inside += q.px.x() >= 0 && q.px.y() >= 0 && q.px.x() < cam.width() && q.px.y() < cam.height();
       points[l].clear();
+      normals[l].clear();
       res.used[l] = !s.empty() && inside >= params.min_in_image * static_cast<double>(s.size());
       if (!res.used[l]) continue;
       const size_t stride = params.max_points > 0 ? std::max<size_t>(1, s.size() / params.max_points) : 1;
-      for (size_t i = 0; i < s.size(); i += stride) points[l].push_back(s[i].model);
+      for (size_t i = 0; i < s.size(); i += stride) {
+        points[l].push_back(s[i].model);
+        normals[l].push_back(Eigen::Vector2f(-s[i].dir.y(), s[i].dir.x()));
+      }
     }
   };
   // Each link's lever for the prior: a rotation moves its distal end by length * angle.
@@ -83,7 +88,8 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
     for (int l = 0; l < n; ++l) {
       if (!res.used[l]) continue;
       const Link& link = arm.links()[l];
-      for (const Eigen::Vector3f& pm : points[l]) {
+      for (size_t pi = 0; pi < points[l].size(); ++pi) {
+        const Eigen::Vector3f& pm = points[l][pi];
         const Eigen::Vector3d xw = T[l] * pm.cast<double>();
         const Eigen::Vector3d xc = T_cam_world * xw;
         if (xc.z() <= 1e-3) continue;
@@ -97,7 +103,11 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
           continue;
         }
         const double q = 1.0 - (d / params.inlier_px) * (d / params.inlier_px);
-        const double w = q * q;
+        double w = q * q;
+        if (params.orientation_power > 0 && d > 1.0 && grad.norm() > 1e-6) {
+          const double c = std::abs(normals[l][pi].cast<double>().dot(grad) / grad.norm());
+          w *= std::pow(c, params.orientation_power);
+        }
         cost += d * d;
         Eigen::Matrix<double, 2, 3> Jp;
         Jp << fx * iz, sk * iz, -(fx * xc.x() + sk * xc.y()) * iz * iz, 0, fy * iz, -fy * xc.y() * iz * iz;

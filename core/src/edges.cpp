@@ -146,25 +146,64 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     f.total_ms = ms_since(t_start);
     return f;
   }
-  if (!map1_.empty())
+  // Colour edges see a grey tube against a blue sky of the same brightness.
+  cv::Mat colour;
+  if (params_.colour && image.channels() >= 3) {
+    if (image.channels() == 4) cv::cvtColor(image, colour, cv::COLOR_BGRA2BGR);
+    else colour = image;
+  }
+  if (!map1_.empty()) {
     cv::remap(grey, r.grey, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  else
+    if (!colour.empty()) {
+      cv::Mat undistorted;
+      cv::remap(colour, undistorted, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      colour = undistorted;
+    }
+  } else {
     r.grey = grey.clone();  // the caller's buffer may be reused for the next frame
+  }
   r.undistort_ms = ms_since(t0);
 
   t0 = Clock::now();
+  const cv::Mat& source = colour.empty() ? r.grey : colour;
   cv::Mat smooth;
   if (params_.blur_sigma > 0) {
     // Kernel cut at 2 sigma (5 taps for sigma 1): against sensor noise that
     // is enough, and twice as fast as OpenCV's default 3-sigma kernel.
     const int k = 2 * static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1;
-    cv::GaussianBlur(r.grey, smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(source, smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
   } else {
-    smooth = r.grey;
+    smooth = source;
   }
   cv::Mat canny;
-  // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
-  cv::Canny(smooth, canny, params_.canny_low, params_.canny_high, 3, true);
+  if (smooth.channels() == 1) {
+    // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
+    cv::Canny(smooth, canny, params_.canny_low, params_.canny_high, 3, true);
+  } else {
+    // Per pixel, the gradient of the channel where it is strongest (scaled
+    // to grey levels: the channels' weights in a grey image sum to one, so a
+    // channel's step counts like the same step in grey).
+    cv::Mat dx3, dy3;
+    cv::Sobel(smooth, dx3, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+    cv::Sobel(smooth, dy3, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
+    cv::Mat dx(smooth.size(), CV_16SC1), dy(smooth.size(), CV_16SC1);
+    for (int y = 0; y < smooth.rows; ++y) {
+      const cv::Vec3s* ax = dx3.ptr<cv::Vec3s>(y);
+      const cv::Vec3s* ay = dy3.ptr<cv::Vec3s>(y);
+      short* ox = dx.ptr<short>(y);
+      short* oy = dy.ptr<short>(y);
+      for (int x = 0; x < smooth.cols; ++x) {
+        int best = 0, best_m = -1;
+        for (int c = 0; c < 3; ++c) {
+          const int m = ax[x][c] * ax[x][c] + ay[x][c] * ay[x][c];
+          if (m > best_m) best_m = m, best = c;
+        }
+        ox[x] = ax[x][best];
+        oy[x] = ay[x][best];
+      }
+    }
+    cv::Canny(dx, dy, canny, params_.canny_low, params_.canny_high, true);
+  }
   r.edges_ms = ms_since(t0);
 
   // Grouping: Canny output is one pixel thin, so an 8-connected group's

@@ -92,7 +92,8 @@ Fields config_fields(TrackerConfig& c) {
       .add("canny_high", c.edges.canny_high)
       .add("min_segment_px", c.edges.min_segment_px)
       .add("max_distance_px", c.edges.max_distance_px)
-      .add("min_contrast", c.edges.min_contrast);
+      .add("min_contrast", c.edges.min_contrast)
+      .add("colour", c.edges.colour);
   Fields engine;
   engine.add("spacing_px", c.engine.contour.spacing_px)
       .add("crease_deg", c.engine.contour.crease_deg)
@@ -127,7 +128,8 @@ Fields config_fields(TrackerConfig& c) {
       .add("roll_prior_scale", c.chain.roll_prior_scale)
       .add("max_points", c.chain.max_points)
       .add("min_in_image", c.chain.min_in_image)
-      .add("max_step_deg", c.chain.max_step_deg);
+      .add("max_step_deg", c.chain.max_step_deg)
+      .add("orientation_power", c.chain.orientation_power);
   Fields rig;
   rig.add("ring_radius_m", c.rig.ring_radius_m)
       .add("ring_height_m", c.rig.ring_height_m)

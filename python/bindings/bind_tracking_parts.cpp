@@ -72,16 +72,19 @@ void bind_tracking_parts(py::module_& m) {
       "Image edges (step 11): undistorted grey image, Canny edges grouped into 8-connected chains (chains "
       "shorter than min_segment_px dropped) and their distance image, clamped at max_distance_px.\n\n"
       "Parameters: blur_sigma, canny_low, canny_high (on the L2 Sobel magnitude of the 8-bit grey image), "
-      "min_segment_px, max_distance_px, min_contrast (grey-level span below which an image is blank).")
+      "min_segment_px, max_distance_px, min_contrast (grey-level span below which an image is blank), "
+      "colour (Canny on the strongest channel's gradient of colour images).")
       .def(py::init([](const Camera& camera, double blur_sigma, double canny_low, double canny_high,
-                       int min_segment_px, double max_distance_px, double min_contrast) {
+                       int min_segment_px, double max_distance_px, double min_contrast, bool colour) {
              EdgeParams p;
              p.blur_sigma = blur_sigma, p.canny_low = canny_low, p.canny_high = canny_high;
              p.min_segment_px = min_segment_px, p.max_distance_px = max_distance_px, p.min_contrast = min_contrast;
+             p.colour = colour;
              return std::make_unique<EdgeExtractor>(camera, p);
            }),
            py::arg("camera"), py::arg("blur_sigma") = 1.0, py::arg("canny_low") = 30.0, py::arg("canny_high") = 90.0,
-           py::arg("min_segment_px") = 15, py::arg("max_distance_px") = 50.0, py::arg("min_contrast") = 5.0)
+           py::arg("min_segment_px") = 15, py::arg("max_distance_px") = 50.0, py::arg("min_contrast") = 5.0,
+           py::arg("colour") = true)
       .def_property_readonly("pinhole", &EdgeExtractor::pinhole,
                              "the camera the outputs obey (the input camera without distortion)")
       .def_property_readonly("camera", &EdgeExtractor::camera)
@@ -99,9 +102,9 @@ void bind_tracking_parts(py::module_& m) {
         EdgeResult r;
         {
           py::gil_scoped_release release;
-          cv::Mat grey;
-          if (colour) cv::cvtColor(view, grey, cv::COLOR_RGB2GRAY);  // NumPy images are RGB
-          r = ex.process(colour ? grey : view);
+          cv::Mat bgr;
+          if (colour) cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);  // NumPy images are RGB, the core's BGR
+          r = ex.process(colour ? bgr : view);
         }
         py::dict t;
         t["undistort_ms"] = r.undistort_ms;

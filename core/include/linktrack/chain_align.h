@@ -33,6 +33,12 @@ struct ChainAlignParams {
   int max_points = 150;       // samples per link and iteration (thinned evenly)
   double min_in_image = 0.25; // a link pulls only when this share of its samples is in the image
   double max_step_deg = 5.0;  // larger rotation steps are scaled down
+  // Orientation check: a sample farther than 1 px from its nearest edge pulls
+  // only as much as that edge runs along the sample's contour: the weight is
+  // multiplied by |cos| of the angle between the contour's normal and the
+  // distance gradient, raised to this power (0 = off). Clutter whose nearest
+  // edge runs across the contour then does not drag the link.
+  double orientation_power = 4.0;
 };
 
 struct ChainAlignResult {

@@ -42,6 +42,9 @@ struct EdgeParams {
   // An image whose grey levels span less than this is treated as blank
   // (lens cap, dropped frame): ok = false.
   double min_contrast = 5;
+  // Colour images: Canny on the strongest channel's gradient at each pixel
+  // rather than on grey (edges between colours of equal brightness).
+  bool colour = true;
 };
 
 struct EdgeResult {

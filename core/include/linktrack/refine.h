@@ -58,8 +58,8 @@ struct RefineParams {
   double gamma = 1.0;          // weight of the image evidence (per pixel of mean robust distance)
   double inlier_px = 8.0;      // L: points farther than this from an edge do not pull
   bool joint_limits = true;    // bend <= max_bend_deg as constraints
-  int max_evaluations = 200;   // energy+gradient evaluations at most
-  double time_budget_ms = 3.0; // wall-clock budget of the optimiser
+  int max_evaluations = 200;   // energy+gradient evaluations at most (a deterministic budget)
+  double time_budget_ms = 0.0; // wall-clock budget of the optimiser (0: none; results would depend on the load)
   double length_unit_m = 1e-3; // u: gaps and motions are measured in this unit
   double max_step = 30.0;      // bound on each increment coordinate, in units u
   // Per tracked link: more model points than this are thinned evenly (0 =

@@ -48,6 +48,14 @@ struct RigParams {
   double pitch_min_deg = -10.0, pitch_max_deg = 80.0;
 };
 
+// The refinement's budget per frame: a few milliseconds (the evaluations
+// count, not wall-clock time, so results do not depend on the machine's load).
+inline RefineParams tracker_refine_defaults() {
+  RefineParams p;
+  p.max_evaluations = 60;
+  return p;
+}
+
 // Every weight, threshold and grid size of the tracker. JSON round trip:
 // to_json() / TrackerConfig::from_json(); keys missing from a file keep
 // their defaults; unknown keys are an error (a typo would silently change
@@ -79,7 +87,7 @@ struct TrackerConfig {
   bool start_from_grid = false;   // the chain fit starts from the grid's best rotations of tracked links (else the prediction)
   ChainAlignParams chain;
   AlignParams align;
-  RefineParams refine;
+  RefineParams refine = tracker_refine_defaults();
   int refine_rounds = 1;          // contour re-extraction at the refined poses between rounds
   int min_tracked_links = 1;      // fewer: the whole arm is lost and recovery starts
   double lost_after_s = 1.0;      // a link filled this long without a tracked neighbour is lost

@@ -1,0 +1,469 @@
+"""``linktrack bench``: the benchmarks behind the speed claims.
+
+``linktrack bench engine`` scores one frame's templates -- every link at
+N = (2A+1)(2B+1) viewpoint hypotheses around its true (or initial) pose,
+against the distance image of that frame's real edges -- first checking that
+the Vulkan device and the C++ reference agree (the budget of
+tests/cpp/engine_test.cpp), then timing the device, the reference on one
+thread and on all threads.
+
+``linktrack bench track`` runs the tracker over a sequence a few times and
+reports the per-frame latency split by stage, frames per second and the
+accuracy of the last run.
+
+Both default to the shared sample (``../shared/data/sample-snake8``, found as
+``linktrack demo`` finds it); without it they generate a synthetic sequence
+(:func:`linktrack.synth.generate`: an arm from
+:func:`linktrack.make_snake_arm`, the rig camera) in a temporary folder and
+say so. Python API: :func:`bench_engine` and :func:`bench_track` return the
+figures as dicts; the commands print them.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+from . import _core
+
+ENGINE_SPLIT = ("upload_ms", "dispatch_ms", "readback_ms")
+TRACK_STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "fill_ms", "refine_ms",
+                "engine_upload_ms", "engine_dispatch_ms", "engine_readback_ms", "total_ms")
+# Device vs reference, as tests/cpp/engine_test.cpp: samples and inliers may
+# differ on rounding boundaries in at most this fraction of the samples.
+AGREEMENT_BUDGET = 1e-3
+
+
+# --------------------------------------------------------------------------
+# Machine and inputs
+
+def machine() -> dict:
+    """CPU model, core count and load average of this machine."""
+    model = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = (float("nan"),) * 3
+    return {"cpu": model, "cores": os.cpu_count() or 1, "load": load}
+
+
+def _machine_line(m: dict) -> str:
+    return (f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load'][0]:.2f} {m['load'][1]:.2f} "
+            f"{m['load'][2]:.2f} (1/5/15 min; figures are noisy under load)")
+
+
+@contextlib.contextmanager
+def sequence_source(path: str | None, frames: int):
+    """Yields (sequence path, description): `path`, else the shared sample, else a synthetic
+    sequence of `frames` frames generated into a temporary folder (removed afterwards)."""
+    if path:
+        yield os.fspath(path), "given"
+        return
+    from .demo import _find_sample
+    sample = _find_sample()
+    if sample is not None:
+        yield sample, "the shared sample"
+        return
+    from . import synth
+    tmp = tempfile.mkdtemp(prefix="linktrack-bench-")
+    try:
+        seq_dir = os.path.join(tmp, "seq")
+        synth.generate(seq_dir, frames=max(1, int(frames)), seed=1, progress=False)
+        yield seq_dir, ("generated (no shared sample): a make_snake_arm 8-link arm, rig camera, "
+                        f"{frames} rendered frames in a temporary folder")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _stats(values) -> dict:
+    v = np.asarray(values, float)
+    return {"median": float(np.median(v)), "min": float(v.min()), "p90": float(np.percentile(v, 90))}
+
+
+def _config_dict(config: str | None = None) -> dict:
+    return json.loads(_core.check_tracker_config(config) if config else _core.default_tracker_config())
+
+
+# --------------------------------------------------------------------------
+# linktrack bench engine
+
+EDGE_KEYS = ("blur_sigma", "canny_low", "canny_high", "min_segment_px", "max_distance_px", "min_contrast")
+
+
+def _edge_extractor(camera, params: dict):
+    """linktrack.EdgeExtractor with the tracker's edge parameters (those its constructor takes)."""
+    try:
+        return _core.EdgeExtractor(camera, **params)
+    except TypeError:  # a configuration key the Python constructor does not take
+        return _core.EdgeExtractor(camera, **{k: v for k, v in params.items() if k in EDGE_KEYS})
+
+
+def engine_scene(seq_path: str, frame: int = 0, A: int = 7, B: int = 7, delta_deg: float = 1.0) -> dict:
+    """One frame's inputs to the engine: the pinhole camera, the distance image of the frame's
+    edges (the tracker's edge parameters) and hypotheses (n_links, N, 4, 4) T_cam_link on the
+    viewpoint grid around each link's true pose (its initial pose without ground truth)."""
+    from .templates_export import link_pivot
+    seq = _core.Sequence.open(seq_path)
+    if not 0 <= frame < seq.frames:
+        raise ValueError(f"{seq.dir}: frame {frame} is outside the sequence (0..{seq.frames - 1})")
+    cfg = _config_dict()
+    extractor = _edge_extractor(seq.camera, cfg["edges"])
+    edges = extractor.process(seq.image(frame))
+    if not edges["ok"]:
+        raise ValueError(f"{seq.image_path(frame)}: no usable edges ({edges['problem']})")
+    gt = seq.ground_truth
+    if gt is not None:
+        T_world_link, centre = [gt[n][frame] for n in seq.arm.link_names], "ground-truth poses"
+    else:
+        T_world_link = [seq.initial_poses[n] for n in seq.arm.link_names]
+        centre = "initial poses" + ("" if frame == 0 else " (no ground truth: frame 0's poses)")
+    T_cam_world = np.linalg.inv(seq.camera_poses[frame])
+    hyps = np.stack([
+        _core.viewpoint_hypotheses(T_cam_world @ T, link_pivot(link, "centre"), A, B, delta_deg)
+        for link, T in zip(seq.arm.links, T_world_link)])
+    return {"sequence": seq, "camera": extractor.pinhole, "distance": edges["distance"], "hypotheses": hyps,
+            "centre": centre, "engine_params": cfg["engine"], "edge_pixels": edges["edge_pixels"]}
+
+
+def agreement(ref: dict, dev: dict) -> dict:
+    """Device result against the reference's: differing samples and inliers (sums of absolute
+    count differences), templates with equal counts whose mean distance is off by > 1e-3 px,
+    links whose best template differs; ok when within the engine test's budget."""
+    total = int(ref["samples"].sum())
+    same = (ref["samples"] == dev["samples"]) & (ref["inliers"] == dev["inliers"])
+    r = {
+        "total_samples": total,
+        "diff_samples": int(np.abs(ref["samples"] - dev["samples"]).sum()),
+        "diff_inliers": int(np.abs(ref["inliers"] - dev["inliers"]).sum()),
+        "compared": int(same.sum()),
+        "bad_mean": int((np.abs(ref["mean_distance"] - dev["mean_distance"]) > 1e-3)[same].sum()),
+        "best_diff": int((ref["best"] != dev["best"]).sum()),
+        "links": int(len(ref["best"])),
+    }
+    r["ok"] = (r["diff_samples"] <= AGREEMENT_BUDGET * total and r["diff_inliers"] <= AGREEMENT_BUDGET * total
+               and r["bad_mean"] <= AGREEMENT_BUDGET * r["compared"] and r["best_diff"] <= 1)
+    return r
+
+
+def _time_engines(engines: dict, distance, hyps, runs: int, warmup: int) -> dict:
+    """Times each engine's score() on the same inputs. The runs are interleaved (one call of
+    each engine per round) so that a change of the machine's load hits every path alike."""
+    for engine in engines.values():
+        for _ in range(warmup):
+            engine.score(distance, hyps)
+    wall = {k: [] for k in engines}
+    split = {k: {s: [] for s in ENGINE_SPLIT + ("total_ms",)} for k in engines}
+    last = {}
+    for _ in range(runs):
+        for label, engine in engines.items():
+            t0 = time.perf_counter()
+            last[label] = engine.score(distance, hyps)
+            wall[label].append(1e3 * (time.perf_counter() - t0))
+            for s in split[label]:
+                split[label][s].append(last[label]["timings"][s])
+    L, N = hyps.shape[:2]
+    rows = {}
+    for label in engines:
+        total = _stats(split[label]["total_ms"])
+        samples = int(last[label]["samples"].sum())
+        sec = total["median"] / 1e3
+        rows[label] = {
+            "ms": total,                      # the engine's own time per frame (C++ clock)
+            "wall_ms": _stats(wall[label]),   # the same call seen from Python (bindings included)
+            "split_ms": {s: float(np.median(split[label][s])) for s in ENGINE_SPLIT},
+            "templates": L * N,
+            "samples": samples,
+            "templates_per_s": L * N / sec if sec > 0 else float("inf"),
+            "samples_per_s": samples / sec if sec > 0 else float("inf"),
+        }
+    return rows
+
+
+def bench_engine(sequence: str | None = None, frame: int = 0, A: int = 7, B: int = 7, delta_deg: float = 1.0,
+                 runs: int = 20, warmup: int = 3, threads: int = 0, devices: str = "all",
+                 device: str = "") -> dict:
+    """Checks, then times, the template engine on one frame (see the module doc).
+
+    devices: 'all' (Vulkan, C++ reference on 1 and on `threads` threads), 'cpu' (the
+    reference only) or 'vulkan' (the device only; the reference still runs once for the
+    check). threads: 0 = all cores. Returns a dict: source, machine, scene figures,
+    agreement (None without a device), rows (label -> figures of :func:`_time_engines`),
+    ratio (device / 1-thread reference median, None when either is missing).
+    """
+    if devices not in ("all", "cpu", "vulkan"):
+        raise ValueError(f"--devices must be all, cpu or vulkan, got {devices!r}")
+    if runs < 1 or warmup < 0 or A < 0 or B < 0 or not delta_deg > 0:
+        raise ValueError("runs must be at least 1, warmup, A and B at least 0, delta_deg positive")
+    out = {"machine": machine(), "rows": {}, "agreement": None, "ratio": None, "problems": []}
+    with sequence_source(sequence, frame + 1) as (path, source):
+        sc = engine_scene(path, frame, A, B, delta_deg)
+        seq, cam, dist, hyps = sc["sequence"], sc["camera"], sc["distance"], sc["hypotheses"]
+        params = dict(sc["engine_params"])
+        params.pop("threads", None)
+        out.update(source=source, sequence=seq.dir, frame=frame, width=cam.width, height=cam.height,
+                   links=int(hyps.shape[0]), hypotheses=int(hyps.shape[1]), grid=(A, B, delta_deg),
+                   centre=sc["centre"], edge_pixels=sc["edge_pixels"], engine_params=params)
+        n_threads = threads if threads > 0 else out["machine"]["cores"]
+        ref1 = _core.TemplateEngine(seq.arm, cam, device="cpu", threads=1, **params)
+        refn = _core.TemplateEngine(seq.arm, cam, device="cpu", threads=n_threads, **params) if n_threads > 1 else None
+        dev = None
+        if devices in ("all", "vulkan"):
+            try:
+                dev = _core.TemplateEngine(seq.arm, cam, device=device or None, **params)
+            except _core.DeviceError as e:
+                if devices == "vulkan":
+                    raise
+                out["problems"].append(f"no Vulkan device ({e}): the device is left out")
+        out["device"] = dev.device_name if dev is not None else None
+
+        # Check before timing: the device against the reference, the threads against one thread.
+        r1 = ref1.score(dist, hyps)
+        if dev is not None:
+            out["agreement"] = agreement(r1, dev.score(dist, hyps))
+            if not out["agreement"]["ok"]:
+                return out  # no timings of a wrong result
+        if refn is not None:
+            rn = refn.score(dist, hyps)
+            out["threads_identical"] = all(np.array_equal(r1[k], rn[k])
+                                           for k in ("samples", "inliers", "mean_distance", "score", "best"))
+
+        engines = {}
+        dev_label = "vulkan: " + (dev.device_name.split(" (")[0] if dev is not None else "")
+        if dev is not None:
+            engines[dev_label] = dev
+        if devices in ("all", "cpu"):
+            engines["cpu reference, 1 thread"] = ref1
+            if refn is not None:
+                engines[f"cpu reference, {n_threads} threads"] = refn
+        out["rows"] = _time_engines(engines, dist, hyps, runs, warmup)
+        if dev is not None and devices == "all":
+            out["ratio"] = out["rows"][dev_label]["ms"]["median"] / out["rows"]["cpu reference, 1 thread"]["ms"]["median"]
+    return out
+
+
+def _si(x: float) -> str:
+    for unit, f in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if abs(x) >= f:
+            return f"{x / f:.2f} {unit}"
+    return f"{x:.0f} "
+
+
+def format_engine(r: dict, runs: int, warmup: int) -> str:
+    A, B, delta = r["grid"]
+    lines = [
+        f"sequence: {r['sequence']} ({r['source']}), frame {r['frame']}, {r['width']}x{r['height']}, "
+        f"{r['edge_pixels']} edge pixels",
+        f"hypotheses: {r['links']} links x N = (2*{A}+1)(2*{B}+1) = {r['hypotheses']} around the {r['centre']}, "
+        f"grid step {delta:g} deg; {r['links'] * r['hypotheses']} templates per frame",
+        f"engine parameters (the tracker's defaults): " + ", ".join(f"{k} {v:g}" for k, v in r["engine_params"].items()),
+        f"device: {r['device'] or 'none'}",
+        _machine_line(r["machine"]),
+    ]
+    lines += [f"note: {p}" for p in r["problems"]]
+    if r["device"] and "llvmpipe" in r["device"]:
+        lines.append("note: llvmpipe is Mesa's CPU Vulkan driver (lavapipe): the device path runs on these same cores")
+    a = r["agreement"]
+    if a is None:
+        lines.append("agreement: not checked (no device run)")
+    else:
+        t = max(a["total_samples"], 1)
+        lines.append(
+            f"agreement, device vs C++ reference: samples differ by {a['diff_samples']} and inliers by "
+            f"{a['diff_inliers']} of {a['total_samples']} samples ({100 * a['diff_samples'] / t:.4f}% / "
+            f"{100 * a['diff_inliers'] / t:.4f}%, budget {100 * AGREEMENT_BUDGET:.1f}%); mean distance off by "
+            f"> 1e-3 px in {a['bad_mean']} of {a['compared']} templates with equal counts; best template "
+            f"differs for {a['best_diff']} of {a['links']} links (budget 1): {'OK' if a['ok'] else 'FAILED'}")
+        if not a["ok"]:
+            lines.append("the device disagrees with the reference beyond the budget: nothing was timed")
+            return "\n".join(lines)
+    if "threads_identical" in r:
+        lines.append("C++ reference on several threads vs one thread: "
+                     + ("identical" if r["threads_identical"] else "DIFFERENT (a threading bug)"))
+    lines.append(f"timings: {runs} interleaved runs per path after {warmup} warm-up runs; ms per frame on the "
+                 "engine's clock (python: the same call seen from Python, bindings included)")
+    head = (f"{'path':<34}{'median':>8}{'min':>8}{'p90':>8}{'python':>8}{'templ/s':>11}{'samples/s':>11}"
+            f"{'upload':>8}{'dispatch':>9}{'readback':>9}")
+    lines += [head, "-" * len(head)]
+    for label, row in r["rows"].items():
+        ms, s = row["ms"], row["split_ms"]
+        lines.append(f"{label[:33]:<34}{ms['median']:8.2f}{ms['min']:8.2f}{ms['p90']:8.2f}"
+                     f"{row['wall_ms']['median']:8.2f}{_si(row['templates_per_s']):>11}"
+                     f"{_si(row['samples_per_s']):>11}{s['upload_ms']:8.2f}{s['dispatch_ms']:9.2f}"
+                     f"{s['readback_ms']:9.2f}")
+    if r["rows"]:
+        any_row = next(iter(r["rows"].values()))
+        lines.append(f"per frame: {any_row['templates']} templates, {any_row['samples']} samples scored")
+    if r["ratio"] is not None:
+        lines.append(f"device / cpu 1-thread time ratio (medians, same run): {r['ratio']:.3f} "
+                     f"(the device runs at {1 / r['ratio']:.2f}x the speed of one CPU thread)")
+    return "\n".join(lines)
+
+
+def run_engine(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    r = bench_engine(args.sequence, args.frame, args.A, args.B, args.delta_deg, args.runs, args.warmup,
+                     args.threads, args.devices, args.device or "")
+    print(format_engine(r, args.runs, args.warmup))
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    if r["agreement"] is not None and not r["agreement"]["ok"]:
+        return 1
+    if r.get("threads_identical") is False:
+        return 1
+    return 0
+
+
+# --------------------------------------------------------------------------
+# linktrack bench track
+
+def bench_track(sequence: str | None = None, config: str | None = None, runs: int = 3, frames: int | None = None,
+                device: str | None = None, synth_frames: int = 30) -> dict:
+    """Runs the tracker over the sequence `runs` times (the first `frames` frames).
+
+    config: a JSON file (or text); device overrides its device. Returns a dict: source,
+    sequence, device, frames, runs, stages (stage -> median / p90 ms over every frame of
+    every run), fps (frames per second over all runs, image reading included), elapsed_s,
+    accuracy (the last run's evaluation figures, None without ground truth).
+    """
+    from .evaluation import evaluate
+    from .tracking import track_sequence
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    cfg = _config_dict(config)
+    if device is not None:
+        cfg["device"] = device
+    out = {"machine": machine(), "runs": runs}
+    with sequence_source(sequence, frames or synth_frames) as (path, source):
+        seq = _core.Sequence.open(path)
+        n = seq.frames if frames is None else min(int(frames), seq.frames)
+        if n < 1:
+            raise ValueError(f"--frames must be at least 1, got {frames}")
+        timings, elapsed, res = [], [], None
+        tmp = tempfile.mkdtemp(prefix="linktrack-bench-track-")
+        try:
+            for _ in range(runs):
+                res = track_sequence(path, out_dir=tmp, config=json.dumps(cfg), frames=(0, n), quiet=True)
+                timings += res["timings"]
+                elapsed.append(res["elapsed_s"])
+            accuracy = None
+            if seq.ground_truth is not None:
+                ev = evaluate(seq, tmp, predicted_frames_only=True)
+                o = ev["overall"]
+                accuracy = {"in_view": {k: o[k] for k in ("n", "success", "t_median_mm", "add_median_mm")},
+                            "all": {k: o["all"][k] for k in ("n", "success", "t_median_mm", "add_median_mm")},
+                            "tip_link": ev["tip_link"], "tip_median_mm": o["all"]["tip_median_mm"]}
+            states = np.concatenate([np.asarray(v) for v in res["states"].values()])
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        grid = cfg["grid"]
+        out.update(source=source, sequence=seq.dir, device=res["device"], frames=n, links=seq.arm.num_links,
+                   width=seq.camera.width, height=seq.camera.height,
+                   hypotheses=(2 * grid["A"] + 1) * (2 * grid["B"] + 1), config=config or "defaults",
+                   stages={s: _stats([t[s] for t in timings]) for s in TRACK_STAGES},
+                   fps=n * runs / sum(elapsed), elapsed_s=sum(elapsed), accuracy=accuracy,
+                   states={s: float(np.mean(states == s)) for s in ("tracked", "filled", "lost")})
+    return out
+
+
+def format_track(r: dict) -> str:
+    lines = [
+        f"sequence: {r['sequence']} ({r['source']}), {r['frames']} frames x {r['runs']} runs, "
+        f"{r['links']} links, {r['width']}x{r['height']}",
+        f"config: {r['config']}; device: {r['device']}; {r['hypotheses']} hypotheses per link per frame",
+        _machine_line(r["machine"]),
+        f"per-frame latency by stage (ms over {r['frames'] * r['runs']} frames of all runs):",
+        f"  {'stage':<18}{'median':>8}{'p90':>8}{'min':>8}",
+    ]
+    for s in TRACK_STAGES:
+        v = r["stages"][s]
+        label = s[:-3].replace("engine_", "  engine ") if s.startswith("engine_") else s[:-3]
+        lines.append(f"  {label:<18}{v['median']:8.2f}{v['p90']:8.2f}{v['min']:8.2f}")
+    med = r["stages"]["total_ms"]["median"]
+    lines.append(f"frames per second: {r['fps']:.1f} overall (image reading and Python included, "
+                 f"{r['elapsed_s']:.1f} s), {1e3 / med:.1f} from the median step latency {med:.2f} ms")
+    st = r["states"]
+    lines.append(f"link states (last run): {100 * st['tracked']:.1f}% tracked, {100 * st['filled']:.1f}% filled, "
+                 f"{100 * st['lost']:.1f}% lost")
+    a = r["accuracy"]
+    if a is None:
+        lines.append("accuracy: no ground truth")
+    else:
+        def pct(x):
+            return "-" if x is None else f"{100 * x:.1f}%"
+
+        def mm(x):
+            return "-" if x is None else f"{x:.1f} mm"
+        for key, label in (("in_view", "in view"), ("all", "all")):
+            g = a[key]
+            lines.append(f"accuracy (last run, {label}, {g['n']} link-frames): success {pct(g['success'])}, "
+                         f"median translation {mm(g['t_median_mm'])}, median ADD {mm(g['add_median_mm'])}")
+        lines.append(f"  tip ({a['tip_link']}) median error over all frames {mm(a['tip_median_mm'])}")
+    return "\n".join(lines)
+
+
+def run_track(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    r = bench_track(args.sequence, args.config, args.runs, args.frames, args.device)
+    print(format_track(r))
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+# --------------------------------------------------------------------------
+# Command line
+
+def _int_at_least(lo: int):
+    def parse(s: str) -> int:
+        v = int(s)
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {v}")
+        return v
+    return parse
+
+
+def register(sub) -> None:
+    p = sub.add_parser("bench", help="benchmarks: the template engine, the tracker",
+                       description="Benchmarks behind the speed claims. Results are checked before they are timed.")
+    p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
+    bs = p.add_subparsers(dest="bench", metavar="BENCH")
+
+    e = bs.add_parser("engine", help="template scoring: Vulkan device vs C++ reference on 1 and all threads",
+                      description="Scores one frame's templates (every link at (2A+1)(2B+1) hypotheses around its "
+                                  "true pose) against the frame's edge distance image; checks the device against "
+                                  "the C++ reference, then times both.")
+    e.add_argument("--sequence", help="sequence folder (default: the shared sample, else a generated one)")
+    e.add_argument("--frame", type=_int_at_least(0), default=0, help="frame index (default 0)")
+    e.add_argument("--A", type=_int_at_least(0), default=7, help="latitude steps each side (default 7)")
+    e.add_argument("--B", type=_int_at_least(0), default=7, help="longitude steps each side (default 7)")
+    e.add_argument("--delta-deg", type=float, default=1.0, help="grid step, degrees (default 1)")
+    e.add_argument("--runs", type=_int_at_least(1), default=20, help="timed runs per path (default 20)")
+    e.add_argument("--warmup", type=_int_at_least(0), default=3, help="untimed runs first (default 3)")
+    e.add_argument("--threads", type=_int_at_least(0), default=0,
+                   help="threads of the multi-threaded reference run (default 0: all cores)")
+    e.add_argument("--devices", choices=("all", "cpu", "vulkan"), default="all",
+                   help="which paths to time (default all)")
+    e.add_argument("--device", help="Vulkan device name (or part of it; default: the default device)")
+    e.set_defaults(func=run_engine)
+
+    t = bs.add_parser("track", help="the tracker over a sequence: latency by stage, frames/s, accuracy",
+                      description="Runs the tracker over the sequence --runs times; reports per-stage medians "
+                                  "over all frames of all runs, frames per second and the last run's accuracy.")
+    t.add_argument("--sequence", help="sequence folder (default: the shared sample, else a generated one)")
+    t.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
+    t.add_argument("--runs", type=_int_at_least(1), default=3, help="passes over the sequence (default 3)")
+    t.add_argument("--frames", type=_int_at_least(1), help="the first N frames only (default: all)")
+    t.add_argument("--device", help="Vulkan device name, or 'cpu' for the C++ reference (default: the config's)")
+    t.set_defaults(func=run_track)

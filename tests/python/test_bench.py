@@ -1,0 +1,79 @@
+"""linktrack bench engine / bench track: they run, check before timing, and print their fields.
+
+Tiny settings (a 3x3 grid, two runs, a few frames) keep this fast; the
+figures themselves are not judged here (speed claims are the benchmarks' job).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from linktrack import bench, cli
+
+
+def run(argv: list[str], capsys) -> tuple[int, str, str]:
+    rc = cli.main(["bench", *argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_bench_engine_on_the_sample(sample_dir, capsys):
+    rc, out, err = run(["engine", "--sequence", sample_dir, "--A", "1", "--B", "1", "--runs", "2",
+                        "--warmup", "1", "--threads", "2"], capsys)
+    assert rc == 0, err
+    assert "640x480" in out
+    assert "N = (2*1+1)(2*1+1) = 9" in out
+    assert "agreement, device vs C++ reference" in out and ": OK" in out
+    assert "C++ reference on several threads vs one thread: identical" in out
+    for field in ("median", "min", "p90", "templ/s", "samples/s", "upload", "dispatch", "readback",
+                  "cpu reference, 1 thread", "cpu reference, 2 threads", "vulkan: ",
+                  "device / cpu 1-thread time ratio", "machine: ", "cores", "load average"):
+        assert field in out, f"'{field}' missing from:\n{out}"
+
+
+def test_bench_engine_cpu_only_skips_the_check(sample_dir, capsys):
+    rc, out, err = run(["engine", "--sequence", sample_dir, "--A", "0", "--B", "1", "--runs", "2",
+                        "--warmup", "0", "--devices", "cpu", "--threads", "1"], capsys)
+    assert rc == 0, err
+    assert "agreement: not checked" in out
+    assert "cpu reference, 1 thread" in out and "vulkan: " not in out and "time ratio" not in out
+
+
+def test_bench_track_on_the_sample(sample_dir, capsys):
+    rc, out, err = run(["track", "--sequence", sample_dir, "--runs", "2", "--frames", "3"], capsys)
+    assert rc == 0, err
+    assert "3 frames x 2 runs" in out and "over 6 frames of all runs" in out
+    for field in ("edges", "match", "align", "fill", "refine", "engine upload", "engine dispatch",
+                  "engine readback", "total", "frames per second", "device: ", "success", "median translation"):
+        assert field in out, f"'{field}' missing from:\n{out}"
+
+
+def test_bench_engine_without_the_sample_generates_an_arm(monkeypatch, capsys):
+    from linktrack import demo
+    monkeypatch.setattr(demo, "_find_sample", lambda: None)
+    rc, out, err = run(["engine", "--A", "1", "--B", "0", "--runs", "1", "--warmup", "0", "--threads", "1"], capsys)
+    assert rc == 0, err
+    assert "generated (no shared sample)" in out and "make_snake_arm" in out
+    assert "agreement, device vs C++ reference" in out and ": OK" in out
+    assert "N = (2*1+1)(2*0+1) = 3" in out and "cpu reference, 1 thread" in out
+
+
+def test_agreement_budget():
+    rng = np.random.default_rng(0)
+    samples = rng.integers(50, 100, (3, 20)).astype(np.int32)
+    ref = {"samples": samples, "inliers": samples // 2, "mean_distance": rng.random((3, 20)).astype(np.float32),
+           "best": np.array([1, 2, -1], np.int32)}
+    same = bench.agreement(ref, {k: v.copy() for k, v in ref.items()})
+    assert same["ok"] and same["diff_samples"] == 0 and same["compared"] == 60
+    off = {k: v.copy() for k, v in ref.items()}
+    off["inliers"][0, :] += 5  # 100 inliers differ: far beyond 0.1% of ~4500 samples
+    bad = bench.agreement(ref, off)
+    assert not bad["ok"] and bad["diff_inliers"] == 100
+
+
+def test_bad_arguments_are_one_line_errors(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["bench", "engine", "--runs", "0"])
+    assert "must be at least 1" in capsys.readouterr().err
+    rc, out, err = run(["engine", "--sequence", "/nonexistent/seq"], capsys)
+    assert rc == 2 and "/nonexistent/seq" in err
