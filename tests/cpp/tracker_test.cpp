@@ -1,0 +1,245 @@
+// The tracker as a whole: its configuration's JSON round trip and the
+// errors a bad file gets, misuse of reset, an unusable frame leaving the
+// state alone, the rig suggestion on the shared sample, and a few tracker
+// steps on the sample's first frames. Filling and refinement on their own
+// are in topology_test.cpp and refine_test.cpp; the loop on synthetic
+// sequences (loss, recovery, accuracy) is in tests/python/test_tracker.py.
+#include "linktrack/tracker.h"
+
+#include <cmath>
+#include <optional>
+#include <random>
+
+#include "engine_fixtures.h"
+#include "linktrack/error.h"
+#include "test_util.h"
+
+namespace linktrack {
+namespace {
+
+// A configuration with something changed in every group, so that a field
+// the writer or the reader forgets shows up in the round trip.
+TrackerConfig changed_config() {
+  TrackerConfig c;
+  c.device = "cpu";
+  c.edges.canny_low = 21.5;
+  c.edges.min_segment_px = 9;
+  c.engine.min_inliers = 7;
+  c.engine.contour.spacing_px = 2.25;
+  c.grid = ViewpointGrid{2, 3, 0.75, Pivot::Proximal};
+  c.recovery_grid.delta_deg = 6.5;
+  c.motion_model = "constant";
+  c.velocity_damping = 0.3;
+  c.max_score_px = 3.25;
+  c.alignment = "links";
+  c.start_from_grid = true;
+  c.chain.iterations = 4;
+  c.align.prior_px = 0.5;
+  c.refine.joint_limits = false;
+  c.refine.alpha = 2.5;
+  c.refine_rounds = 2;
+  c.min_tracked_links = 3;
+  c.lost_after_s = 0.25;
+  c.rig.pitch_max_deg = 60.0;
+  return c;
+}
+
+TEST(TrackerConfig, JsonRoundTripKeepsEveryField) {
+  const TrackerConfig defaults;
+  EXPECT_EQ(TrackerConfig::from_json(defaults.to_json(), "defaults").to_json(), defaults.to_json());
+
+  const TrackerConfig c = changed_config();
+  const std::string text = c.to_json();
+  EXPECT_NE(text, defaults.to_json());
+  const TrackerConfig back = TrackerConfig::from_json(text, "changed");
+  EXPECT_EQ(back.to_json(), text);
+  EXPECT_EQ(back.device, "cpu");
+  EXPECT_EQ(back.grid.A, 2);
+  EXPECT_EQ(back.grid.B, 3);
+  EXPECT_EQ(back.grid.pivot, Pivot::Proximal);
+  EXPECT_EQ(back.motion_model, "constant");
+  EXPECT_EQ(back.alignment, "links");
+  EXPECT_TRUE(back.start_from_grid);
+  EXPECT_FALSE(back.refine.joint_limits);
+  EXPECT_DOUBLE_EQ(back.refine.alpha, 2.5);
+  EXPECT_DOUBLE_EQ(back.engine.contour.spacing_px, 2.25);
+  EXPECT_DOUBLE_EQ(back.lost_after_s, 0.25);
+  EXPECT_DOUBLE_EQ(back.rig.pitch_max_deg, 60.0);
+}
+
+TEST(TrackerConfig, MissingKeysKeepTheirDefaults) {
+  const TrackerConfig c = TrackerConfig::from_json(R"({"grid": {"A": 1}, "refine": {"beta": 0.5}})", "partial");
+  const TrackerConfig d;
+  EXPECT_EQ(c.grid.A, 1);
+  EXPECT_EQ(c.grid.B, d.grid.B);
+  EXPECT_DOUBLE_EQ(c.grid.delta_deg, d.grid.delta_deg);
+  EXPECT_DOUBLE_EQ(c.refine.beta, 0.5);
+  EXPECT_DOUBLE_EQ(c.refine.alpha, d.refine.alpha);
+  EXPECT_EQ(c.motion_model, d.motion_model);
+  EXPECT_EQ(TrackerConfig::from_json("{}", "empty").to_json(), d.to_json());
+}
+
+TEST(TrackerConfig, UnknownKeyIsNamed) {
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"gird": {"A": 1}})", "my.json"), FormatError,
+                   "my.json.gird: unknown key");
+  // Nested: the path to the key, and the keys that would have been right.
+  try {
+    TrackerConfig::from_json(R"({"refine": {"alpah": 1.0}})", "my.json");
+    ADD_FAILURE() << "expected a FormatError";
+  } catch (const FormatError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("my.json.refine.alpah: unknown key"), std::string::npos) << m;
+    EXPECT_NE(m.find("alpha"), std::string::npos) << m;
+  }
+}
+
+TEST(TrackerConfig, WrongTypeIsNamed) {
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"grid": {"A": "four"}})", "c"), FormatError,
+                   "c.grid.A: expected an integer");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"max_score_px": "low"})", "c"), FormatError,
+                   "c.max_score_px: expected a number");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"refine": {"joint_limits": 1.5}})", "c"), FormatError,
+                   "c.refine.joint_limits: expected true or false");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"motion_model": 3})", "c"), FormatError,
+                   "c.motion_model: expected a string");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"edges": 5})", "c"), FormatError, "c.edges: expected an object");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"grid": {"pivot": "tip"}})", "c"), FormatError, "c.grid.pivot");
+}
+
+TEST(TrackerConfig, BadValuesAndFilesAreErrors) {
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"motion_model": "magic"})", "c"), FormatError, "c.motion_model");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"alignment": "both"})", "c"), FormatError, "c.alignment");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"max_score_px": 0})", "c"), FormatError, "c.max_score_px");
+  EXPECT_THROW_MSG(TrackerConfig::from_json("{\"grid\": ", "c"), FormatError, "c: not valid JSON");
+  test::TempDir dir;
+  EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("absent.json")), FileError, "absent.json");
+  test::write_text(dir.path("typo.json"), R"({"lost_after": 2})");
+  EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("typo.json")), FormatError, "typo.json.lost_after: unknown key");
+  test::write_text(dir.path("good.json"), changed_config().to_json());
+  EXPECT_EQ(TrackerConfig::from_file(dir.path("good.json")).to_json(), changed_config().to_json());
+}
+
+// A chain of random links hanging straight down from the mount, in front of
+// a camera that looks at it from the side.
+struct HangingArm {
+  Arm arm;
+  std::vector<Pose> T_world_link;
+  Pose T_world_cam = Pose::Identity();
+
+  explicit HangingArm(std::mt19937& rng, int n = 4) : arm(test::random_arm(rng, n)) {
+    for (int i = 0; i < n; ++i) {
+      Pose T = Pose::Identity();
+      T.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // link +z = world -z
+      T.translation() = Eigen::Vector3d(0, 0, -0.04 - 0.08 * i);
+      T_world_link.push_back(T);
+    }
+    // Camera at y = -0.5 looking along world +y, image down = world -z.
+    Eigen::Matrix3d R;
+    R.col(0) = Eigen::Vector3d::UnitX();
+    R.col(1) = -Eigen::Vector3d::UnitZ();
+    R.col(2) = Eigen::Vector3d::UnitY();
+    T_world_cam.linear() = R;
+    T_world_cam.translation() = Eigen::Vector3d(0, -0.5, -0.16);
+  }
+};
+
+TEST(Tracker, ResetNeedsOnePosePerLinkAndPositiveFps) {
+  std::mt19937 rng(test::test_seed());
+  HangingArm scene(rng, 3);
+  Tracker tracker(scene.arm, test::test_camera(320, 240, 300.0), TrackerConfig{});
+  std::vector<Pose> two(scene.T_world_link.begin(), scene.T_world_link.begin() + 2);
+  EXPECT_THROW_MSG(tracker.reset(two), FormatError, "2 poses for an arm of 3 links");
+  EXPECT_THROW_MSG(tracker.reset(scene.T_world_link, 0, 0.0), FormatError, "fps");
+  tracker.reset(scene.T_world_link, 5, 25.0);
+  ASSERT_EQ(tracker.poses().size(), 3u);
+  EXPECT_TRUE(tracker.poses()[2].isApprox(scene.T_world_link[2]));
+}
+
+TEST(Tracker, UnusableFrameIsReportedAndLeavesTheStateAlone) {
+  std::mt19937 rng(test::test_seed());
+  HangingArm scene(rng, 4);
+  const Camera cam = test::test_camera(320, 240, 300.0);
+  Tracker tracker(scene.arm, cam, TrackerConfig{});
+  tracker.reset(scene.T_world_link, 10, 30.0);
+  const cv::Mat bad[] = {cv::Mat(), cv::Mat(240, 320, CV_8UC3, cv::Scalar(0, 0, 0)),
+                         cv::Mat(240, 320, CV_8UC1, cv::Scalar(128)), cv::Mat(100, 100, CV_8UC3, cv::Scalar(9, 200, 40))};
+  int frame = 10;
+  for (const cv::Mat& image : bad) {
+    SCOPED_TRACE("image " + std::to_string(image.cols) + "x" + std::to_string(image.rows));
+    const TrackStep s = tracker.step(image, scene.T_world_cam);
+    EXPECT_FALSE(s.frame_ok);
+    EXPECT_FALSE(s.problem.empty());
+    EXPECT_EQ(s.frame, frame++);
+    ASSERT_EQ(s.states.size(), 4u);
+    ASSERT_EQ(s.poses.size(), 4u);
+    for (int l = 0; l < 4; ++l) {
+      EXPECT_NE(s.states[l], LinkState::Tracked);
+      EXPECT_EQ(s.inliers[l], 0);
+      // No motion seen yet: the prediction is the start posture, and it stays.
+      EXPECT_LT(translation_distance(s.poses[l], scene.T_world_link[l]), 1e-12);
+      EXPECT_LT(translation_distance(tracker.poses()[l], scene.T_world_link[l]), 1e-12);
+      EXPECT_LT(rotation_angle(tracker.poses()[l], scene.T_world_link[l]), 1e-12);
+    }
+  }
+}
+
+// The shared sample (640 x 480, 60 frames, 8 links), or nothing.
+std::optional<Sequence> sample() {
+  const std::string shared = test::shared_dir();
+  if (shared.empty()) return std::nullopt;
+  return Sequence::open(shared + "/data/sample-snake8");
+}
+
+TEST(TrackerRig, SuggestionStaysWithinLimitsAndSeesTheSampleArm) {
+  const auto seq = sample();
+  if (!seq) GTEST_SKIP() << "../shared is absent: the sample sequence cannot be checked";
+  ASSERT_TRUE(seq->has_ground_truth());
+  std::vector<Pose> truth;
+  for (int l = 0; l < seq->arm().num_links(); ++l) truth.push_back(seq->ground_truth()[l][0]);
+  const RigParams rig;
+  for (double current : {0.0, 90.0, -135.0}) {
+    SCOPED_TRACE("current ring angle " + std::to_string(current));
+    const RigSuggestion s = suggest_rig(seq->arm(), truth, seq->camera(), rig, current);
+    EXPECT_GE(s.pitch_deg, rig.pitch_min_deg);
+    EXPECT_LE(s.pitch_deg, rig.pitch_max_deg);
+    EXPECT_GE(s.ring_angle_deg, -180.0);
+    EXPECT_LE(s.ring_angle_deg, 180.0);
+    // Measured: pitch 35.6 deg, 0.94 in view (15 of the 16 joint points) whatever the current angle.
+    EXPECT_GT(s.in_view_fraction, 0.5);
+    EXPECT_LE(s.in_view_fraction, 1.0);
+  }
+  // A narrow pitch range clamps the pitch (the arm hangs ~35 deg below the ring).
+  RigParams flat = rig;
+  flat.pitch_min_deg = -5.0;
+  flat.pitch_max_deg = 5.0;
+  const RigSuggestion s = suggest_rig(seq->arm(), truth, seq->camera(), flat, 0.0);
+  EXPECT_DOUBLE_EQ(s.pitch_deg, 5.0);
+}
+
+TEST(TrackerStep, SampleFirstFramesKeepTheBaseLinkOnTheTruth) {
+  const auto seq = sample();
+  if (!seq) GTEST_SKIP() << "../shared is absent: the sample sequence cannot be checked";
+  Tracker tracker(seq->arm(), seq->camera(), TrackerConfig{});
+  tracker.reset(seq->initial_poses(), 0, seq->fps());
+  const int n = seq->arm().num_links();
+  for (int f = 0; f < 6; ++f) {
+    SCOPED_TRACE("frame " + std::to_string(f));
+    const TrackStep s = tracker.step(seq->image(f), seq->camera_poses()[f]);
+    EXPECT_TRUE(s.frame_ok) << s.problem;
+    EXPECT_EQ(s.frame, f);
+    ASSERT_EQ(static_cast<int>(s.poses.size()), n);
+    ASSERT_EQ(static_cast<int>(s.states.size()), n);
+    ASSERT_EQ(static_cast<int>(s.scores.size()), n);
+    ASSERT_EQ(static_cast<int>(s.inliers.size()), n);
+    // Measured at 5b66014 (default configuration): link0 within 0.8 mm and 0.8 deg of the
+    // truth over these frames; links 0-3 within 1.1 mm, the free end off by up to 55 mm.
+    EXPECT_EQ(s.states[0], LinkState::Tracked);
+    EXPECT_LT(1000 * translation_distance(s.poses[0], seq->ground_truth()[0][f]), 3.0);
+    EXPECT_LT(rotation_angle(s.poses[0], seq->ground_truth()[0][f]) * 180.0 / M_PI, 3.0);
+    EXPECT_GT(s.timings.total_ms, 0.0);
+    EXPECT_GT(s.rig.in_view_fraction, 0.5);
+  }
+}
+
+}  // namespace
+}  // namespace linktrack
