@@ -162,7 +162,7 @@ void main() {
           run_len = len;
         }
         if (run_len > s) {
-          emit(0.5 * (au + bu), 0.5 * (av + bv), 0.5 * (az + bz));
+          emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz));
           run_open = false;
         }
         // Next: the lowest-index unused short contour segment at the exit vertex.
@@ -178,7 +178,7 @@ void main() {
         cur = next;
         entry = exit_v;
       }
-      if (run_open && run_len >= 0.5 * s) emit(0.5 * (au + bu), 0.5 * (av + bv), 0.5 * (az + bz));
+      if (run_open && run_len >= 0.5 * s) emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz));
       avail = imageLoad(scratch, int(short_base + w)).x & ~imageLoad(scratch, int(used_base + w)).x;
     }
   }

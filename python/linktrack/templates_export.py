@@ -184,13 +184,6 @@ def select_links(arm: "_core.Arm", names: Iterable[str] | None) -> list[int]:
     return [i for i, n in enumerate(all_names) if n in wanted]
 
 
-def _snap_to_ray(px: np.ndarray, depth: np.ndarray, T: np.ndarray, K_inv: np.ndarray) -> np.ndarray:
-    """Link-frame points on the viewing rays of px at camera depth `depth` (float64)."""
-    rays = np.c_[px.astype(float), np.ones(len(px))] @ K_inv.T
-    p_cam = rays * depth.astype(float)[:, None]
-    return (p_cam - T[:3, 3]) @ T[:3, :3]  # R^T (p - t), row-wise
-
-
 def make_templates(arm: "_core.Arm", camera: "_core.Camera", T_cam_link: Mapping[str, np.ndarray], *,
                    A: int = 7, B: int = 7, delta_deg: float = 1.0, pivot: str = "centre",
                    spacing_px: float = 3.0, crease_deg: float = 35.0, near_m: float = 0.01,
@@ -204,13 +197,10 @@ def make_templates(arm: "_core.Arm", camera: "_core.Camera", T_cam_link: Mapping
     header of the file format) and the arrays of the format (see the module
     docstring).
 
-    ``model``: the link-frame point on the viewing ray of ``px`` at
-    ``depth``, so that ``K (R model + t)`` lands on ``px`` exactly. For a
-    sample on one long contour segment that is the engine's own contour
-    point; for a run of short segments the engine's point is the 3D midpoint
-    of the run's ends, whose image lies a few hundredths of a pixel from the
-    image midpoint that px holds. The largest such move is in the header as
-    ``model_snap_max_m``.
+    ``model``: the engine's link-frame contour point of each sample: on a
+    long segment the point at the sample's image position, for a run of
+    short segments the point of the run's chord under the image midpoint
+    (perspective), so that ``K (R model + t)`` lands on ``px``.
     """
     A, B = int(A), int(B)
     if A < 0 or B < 0:
@@ -230,15 +220,13 @@ def make_templates(arm: "_core.Arm", camera: "_core.Camera", T_cam_link: Mapping
         raise ValueError(f"no pose for link(s) {', '.join(missing)}")
 
     N = (2 * A + 1) * (2 * B + 1)
-    K = np.asarray(camera.K, float)
-    K_inv = np.linalg.inv(K)
     # Templates come from the engine's C++ reference (the Vulkan kernel emits the same samples, it only scores them).
     engine = _core.TemplateEngine(arm, camera, device="cpu", spacing_px=float(spacing_px),
                                   crease_deg=float(crease_deg), near_m=float(near_m))
     poses = np.zeros((len(chosen), N, 4, 4))
     counts = np.zeros((len(chosen), N), np.int32)
     chunks = {k: [] for k in ("px", "dir", "model", "depth")}
-    pivots, snap_max = [], 0.0
+    pivots = []
 
     from tqdm import tqdm
     for row, li in enumerate(tqdm(chosen, desc="templates", unit="link", disable=not progress, leave=False)):
@@ -254,8 +242,7 @@ def make_templates(arm: "_core.Arm", camera: "_core.Camera", T_cam_link: Mapping
             counts[row, h] = k
             if k == 0:
                 continue
-            model = _snap_to_ray(t["px"], t["depth"], hyps[h], K_inv)
-            snap_max = max(snap_max, float(np.abs(model - t["model"]).max()))
+            model = np.asarray(t["model"], np.float32)
             chunks["px"].append(np.asarray(t["px"], np.float32))
             chunks["dir"].append(np.asarray(t["dir"], np.float32))
             chunks["model"].append(model.astype(np.float32))
@@ -272,7 +259,7 @@ def make_templates(arm: "_core.Arm", camera: "_core.Camera", T_cam_link: Mapping
         "links": names,
         "arm": {"name": arm.name, "file": os.path.abspath(arm.source) if arm.source else None,
                 "links": list(arm.link_names)},
-        "camera": {"width": int(camera.width), "height": int(camera.height), "K": K.tolist(),
+        "camera": {"width": int(camera.width), "height": int(camera.height), "K": np.asarray(camera.K, float).tolist(),
                    "dist": [float(d) for d in camera.dist],
                    "projection": "pinhole: u = K[0,0] x/z + K[0,1] y/z + K[0,2], v = K[1,1] y/z + K[1,2]; "
                                  "dist is not applied (px are undistorted-image pixels)"},
@@ -283,8 +270,7 @@ def make_templates(arm: "_core.Arm", camera: "_core.Camera", T_cam_link: Mapping
                              "Ry(b*delta) Rx(a*delta) (camera axes); poses[l, h] is the link seen from it"},
         "templates": {"spacing_px": float(spacing_px), "crease_deg": float(crease_deg), "near_m": float(near_m),
                       "made_by": "TemplateEngine C++ reference (contours.h: type-1 culling, silhouettes and "
-                                 "creases, claim-6 sampling)",
-                      "model_snap_max_m": snap_max},
+                                 "creases, claim-6 sampling)"},
         "source": source or {},
         "poses": {"convention": "T_cam_link: p_cam = R p_link + t, R = poses[..., :3, :3], t = poses[..., :3, 3]",
                   "camera_frame": "OpenCV: x right, y down, z forward"},

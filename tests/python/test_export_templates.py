@@ -117,7 +117,7 @@ def test_load_templates_and_one_template(sample_dir, tmp_path, capsys):
     ref = eng.template(seq.arm.link_names.index("link5"), d["poses"][1, h])
     np.testing.assert_array_equal(t["px"], ref["px"])
     np.testing.assert_array_equal(t["depth"], ref["depth"])
-    np.testing.assert_allclose(t["model"], ref["model"], atol=2e-4)  # runs: snapped onto px's ray
+    np.testing.assert_array_equal(t["model"], ref["model"])
     with pytest.raises(ValueError):
         te.template(d, "link5", 2, 0)
 

@@ -91,9 +91,12 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
     const float* run_b = nullptr;
     auto close_run = [&]() {
       if (run_open && run_len >= 0.5f * spacing_px) {
+        // The image midpoint of the run's chord is the 3D chord's point at
+        // t3 = az / (az + bz) (perspective), at depth 2 az bz / (az + bz).
+        const float t3 = az / (az + bz);
         Eigen::Vector3f m = Eigen::Vector3f::Zero();
-        if (out) m = 0.5f * (Eigen::Vector3f(run_a) + Eigen::Vector3f(run_b));
-        put(0.5f * (au + bu), 0.5f * (av + bv), 0.5f * (az + bz), bu - au, bv - av, m);
+        if (out) m = Eigen::Vector3f(run_a) + t3 * (Eigen::Vector3f(run_b) - Eigen::Vector3f(run_a));
+        put(0.5f * (au + bu), 0.5f * (av + bv), 2.f * az * bz / (az + bz), bu - au, bv - av, m);
       }
       run_open = false;
     };

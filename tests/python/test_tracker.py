@@ -1,0 +1,533 @@
+"""The tracker end to end on short synthetic sequences: the whole loop against the ground truth (and
+against the constant-pose baseline, so a tracker that stands still fails), loss detection and
+recovery when the arm vanishes and comes back, unusable frames, the Python API's shapes and
+errors, and ``linktrack track`` on sequences and videos.
+
+Filling and refinement on their own are tested in C++ (topology_test.cpp, refine_test.cpp); the
+configuration's JSON round trip and the rig suggestion in tracker_test.cpp.
+
+The tolerances below were measured on this project's tracker at commit 5b66014 and on the working
+tree of the same day (colour edges, orientation-weighted chain fit); the figures are in the
+comments. The tracker's accuracy is being improved: tighten them when it is.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import linktrack
+from linktrack import _core
+from linktrack import evaluation
+from linktrack import synth
+from linktrack import tracking
+
+pytestmark = pytest.mark.skipif(not hasattr(linktrack, "Renderer"), reason="this build has no linktrack.Renderer")
+
+STATES = {"tracked", "filled", "lost"}
+FIRST_LINKS = 4  # the base side of the 8-link arm: links 0-3, in view at every frame of a basic sequence
+
+
+# --------------------------------------------------------------------------
+# Sequences (generated once per module)
+
+def _smooth_background(path: str, width: int, height: int) -> str:
+    """A photo without edges (a soft sky-like gradient) for static_background: no clutter at all."""
+    img = np.zeros((height, width, 3), np.uint8)
+    img[..., 0] = np.linspace(150, 200, width, dtype=np.float32)[None, :].astype(np.uint8)
+    img[..., 1] = np.linspace(165, 185, height, dtype=np.float32)[:, None].astype(np.uint8)
+    img[..., 2] = 220
+    Image.fromarray(img).save(path)
+    return path
+
+
+def _generate_with_twin(out_dir: str, **options) -> tuple[str, str]:
+    """A sequence and its twin without the arm: the same scene, camera, light and sensor noise.
+
+    The twin is synth's own output for a copy of the arm whose meshes are scaled to 1e-4 (10 um
+    links draw nothing), so its joint motion, rig trajectory and environment -- which depend on
+    the joints' points and the seed, not on the meshes -- are the same.
+    """
+    synth.generate(out_dir, progress=False, **options)
+    ghost_arm = out_dir + "-ghost-arm"
+    shutil.copytree(os.path.join(out_dir, "arm"), ghost_arm)
+    with open(os.path.join(ghost_arm, "arm.json")) as fh:
+        arm = json.load(fh)
+    for link in arm["links"]:
+        link["scale"] = 1e-4
+    with open(os.path.join(ghost_arm, "arm.json"), "w") as fh:
+        json.dump(arm, fh)
+    twin = out_dir + "-without-arm"
+    synth.generate(twin, arm=ghost_arm, progress=False, **options)
+    a, b = linktrack.Sequence.open(out_dir), linktrack.Sequence.open(twin)
+    np.testing.assert_array_equal(a.camera_poses, b.camera_poses)
+    for name in a.arm.link_names:
+        np.testing.assert_array_equal(a.ground_truth[name], b.ground_truth[name])
+    # Only the arm's pixels differ (a few percent of the image).
+    changed = np.mean(np.any(a.image(0) != b.image(0), axis=-1))
+    assert 0.005 < changed < 0.2, changed
+    return out_dir, twin
+
+
+@pytest.fixture(scope="module")
+def loop_seq(tmp_path_factory) -> str:
+    """640 x 480 (fx 280), 30 frames of 'basic': the accuracy check. At 320 x 240 the arm's tubes are
+    10 px wide and the tracker does not beat the constant baseline clearly on the base links."""
+    out = str(tmp_path_factory.mktemp("loop") / "basic")
+    synth.generate(out, frames=30, width=640, height=480, seed=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def loop_run(loop_seq, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("loop-out") / "track")
+    return linktrack.track_sequence(loop_seq, out), out
+
+
+@pytest.fixture(scope="module")
+def small_seq(tmp_path_factory) -> str:
+    """320 x 240, 8 frames of 'basic': API, bad frames and the command line."""
+    out = str(tmp_path_factory.mktemp("small") / "basic")
+    synth.generate(out, frames=8, width=320, height=240, seed=2, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def plain_pair(tmp_path_factory):
+    """320 x 240, 40 frames over an edge-free background, and its twin without the arm."""
+    d = tmp_path_factory.mktemp("plain")
+    bg = _smooth_background(str(d / "sky.png"), 320, 240)
+    return _generate_with_twin(str(d / "seq"), frames=40, width=320, height=240, seed=1, background=bg,
+                               static_background=True)
+
+
+@pytest.fixture(scope="module")
+def textured_pair(tmp_path_factory):
+    """320 x 240, 32 frames of 'basic' (photo walls, gravel ground), and its twin without the arm."""
+    return _generate_with_twin(str(tmp_path_factory.mktemp("textured") / "seq"), frames=32, width=320, height=240,
+                               seed=3)
+
+
+def _link_errors_mm_deg(seq, poses: np.ndarray, frame: int) -> np.ndarray:
+    """Translation error (mm) of every link at one frame: (n,)."""
+    gt = seq.ground_truth
+    return np.array([1000 * np.linalg.norm(poses[i][:3, 3] - gt[n][frame][:3, 3])
+                     for i, n in enumerate(seq.arm.link_names)])
+
+
+# --------------------------------------------------------------------------
+# The whole loop
+
+# Links 0-3 of the loop sequence, every frame (tracker at 5b66014 / working tree; constant baseline):
+#   translation  median 4.7 / 5.2 mm, max 9.1 / 9.3 mm;   baseline median 11.1, max 72.8 mm
+#   rotation     median 3.9 / 4.3 deg, max 15.8 / 7.7 deg; baseline median 6.9, max 35.7 deg
+#   axis         median 3.0 / 3.7 deg, max 7.2 / 7.6 deg;  baseline median 6.6, max 35.6 deg
+# Over seeds 0-5 the tracker's worst frame was 13.7 mm and 21 deg (rotation), so the limits leave
+# about 2x margin on this seed while the baseline exceeds every maximum.
+T_MEDIAN_MM, T_MAX_MM = 10.0, 20.0
+ROT_MEDIAN_DEG, ROT_MAX_DEG = 10.0, 25.0
+AXIS_MAX_DEG = 15.0
+
+
+def _first_links_figures(result: dict) -> dict:
+    names = list(result["links"])[:FIRST_LINKS]
+    pooled = {k: np.concatenate([result["per_frame"][n][k] for n in names]) for k in ("t_mm", "rot_deg", "axis_deg")}
+    return {
+        "t_median_mm": float(np.median(pooled["t_mm"])), "t_max_mm": float(np.max(pooled["t_mm"])),
+        "t_mean_mm": float(np.mean(pooled["t_mm"])),
+        "rot_median_deg": float(np.median(pooled["rot_deg"])), "rot_max_deg": float(np.max(pooled["rot_deg"])),
+        "axis_max_deg": float(np.max(pooled["axis_deg"])),
+    }
+
+
+def _violations(fig: dict) -> list:
+    limits = {"t_median_mm": T_MEDIAN_MM, "t_max_mm": T_MAX_MM, "rot_median_deg": ROT_MEDIAN_DEG,
+              "rot_max_deg": ROT_MAX_DEG, "axis_max_deg": AXIS_MAX_DEG}
+    return [f"{k} {fig[k]:.1f} > {v}" for k, v in limits.items() if fig[k] > v]
+
+
+def test_whole_loop_output_is_complete(loop_seq, loop_run):
+    result, out = loop_run
+    seq = linktrack.Sequence.open(loop_seq)
+    names, F = seq.arm.link_names, seq.frames
+    assert result["frames"] == list(range(F))
+    for n in names:
+        assert result["poses"][n].shape == (F, 4, 4)
+        assert set(result["states"][n]) <= STATES
+    raw = linktrack.read_tracking_output(out, seq.fps)
+    assert set(raw["poses"]) == set(names)
+    for n in names:
+        assert sorted(raw["poses"][n]) == list(range(F)), n
+        np.testing.assert_allclose(raw["poses"][n][F - 1], result["poses"][n][F - 1], atol=1e-6)
+    assert len(raw["status"]) == F * len(names)
+    assert {row[2] for row in raw["status"]} <= STATES
+    r = linktrack.evaluate(seq, out)
+    assert r["overall"]["all"]["n"] == F * len(names)
+    assert r["overall"]["all"]["missing"] == 0
+
+
+def test_whole_loop_first_links_within_tolerance(loop_seq, loop_run):
+    _, out = loop_run
+    seq = linktrack.Sequence.open(loop_seq)
+    r = linktrack.evaluate(seq, out)
+    fig = _first_links_figures(r)
+    print("tracker, links 0-3:", {k: round(v, 2) for k, v in fig.items()})
+    assert not _violations(fig), _violations(fig)
+    # The base side is in view: it is found in the image, not filled.
+    for n in seq.arm.link_names[:FIRST_LINKS]:
+        assert r["links"][n]["in_view_frames"] == seq.frames
+        assert r["links"][n]["states"]["tracked"] >= 0.9 * seq.frames, (n, r["links"][n]["states"])
+
+
+def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
+    """The same check fails for a tracker that returns the initial poses."""
+    _, out = loop_run
+    r = linktrack.evaluate(loop_seq, out)
+    b = linktrack.evaluate_baseline(loop_seq, "constant")
+    fig, base = _first_links_figures(r), _first_links_figures(b)
+    print("constant baseline, links 0-3:", {k: round(v, 2) for k, v in base.items()})
+    assert _violations(base), "the constant baseline passes the tolerance: the sequence cannot tell a tracker"
+    # Measured: mean 4.7 / 5.1 mm against 19.3 mm; max 9.1 / 9.3 against 72.8 mm.
+    assert fig["t_mean_mm"] < 0.5 * base["t_mean_mm"], (fig, base)
+    assert fig["t_max_mm"] < 0.5 * base["t_max_mm"], (fig, base)
+    # The whole arm, in view: ADD success 0.67 against 0.26 for the baseline.
+    assert r["overall"]["success"] > b["overall"]["success"] + 0.2, (r["overall"]["success"], b["overall"]["success"])
+
+
+# --------------------------------------------------------------------------
+# Loss detection and recovery
+
+GAP = (10, 22)  # frames [10, 22) show the scene without the arm (0.4 s at 30 fps)
+
+
+def _vanish_run(pair, config=None) -> dict:
+    """Tracks a sequence whose frames GAP come from its twin without the arm; returns per-frame records."""
+    seq, twin = (linktrack.Sequence.open(p) for p in pair)
+    tracker = linktrack.Tracker(seq.arm, seq.camera, config)
+    tracker.reset(seq.initial_poses, 0, seq.fps)
+    steps, errors = [], []
+    for f in range(seq.frames):
+        image = twin.image(f) if GAP[0] <= f < GAP[1] else seq.image(f)
+        s = tracker.step(image, seq.camera_poses[f])
+        steps.append(s)
+        errors.append(_link_errors_mm_deg(seq, s["poses"], f))
+    return {"seq": seq, "steps": steps, "errors": np.array(errors)}
+
+
+def _check_vanish_and_recovery(run: dict) -> None:
+    steps, errors = run["steps"], run["errors"]
+    a, b = GAP
+    n = len(steps[0]["states"])
+    for f in range(a):  # before: the base side is found
+        assert steps[f]["states"][:FIRST_LINKS] == ["tracked"] * FIRST_LINKS, (f, steps[f]["states"])
+    for f in range(a, b):  # gone: nothing is tracked, the frame is usable and the recovery search runs
+        s = steps[f]
+        assert s["frame_ok"], (f, s["problem"])
+        assert "tracked" not in s["states"], (f, s["states"], np.round(s["scores"], 2), s["inliers"])
+        assert s["recovered"], f
+    # lost_after_s = 0.2 s (6 frames): filled first, lost at the end of the gap.
+    assert steps[a]["states"] == ["filled"] * n, steps[a]["states"]
+    assert steps[b - 1]["states"] == ["lost"] * n, steps[b - 1]["states"]
+    # Back: the base side is tracked again within 3 frames and stays so.
+    for f in range(b + 3, len(steps)):
+        assert steps[f]["states"][:FIRST_LINKS] == ["tracked"] * FIRST_LINKS, (f, steps[f]["states"])
+        assert not steps[f]["recovered"], f
+    # ... and near the truth. Measured (plain pair, frames 25-39): links 0-3 within 5.3, 12.7, 17.9,
+    # 13.3 mm (before the gap: 5.4, 15.4, 18.1, 14.5 mm); the whole arm's median 11.1 mm, against 32 mm
+    # at the end of the gap.
+    after = errors[b + 3:]
+    assert after[:, :FIRST_LINKS].max() < 30.0, np.round(after[:, :FIRST_LINKS].max(0), 1)
+    assert np.median(after) < 20.0, np.round(np.median(after, 0), 1)
+
+
+def test_arm_vanishes_and_comes_back(plain_pair):
+    run = _vanish_run(plain_pair, {"lost_after_s": 0.2})
+    _check_vanish_and_recovery(run)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "tracker bug: over a textured background (photo walls, gravel) the arm's templates score 0.6-3.6 px "
+    "with 75-160 inliers on clutter alone, within max_score_px / min_inlier_ratio, so every link stays "
+    "'tracked' while the arm is gone (tracker.cpp match(): the acceptance test has no clutter baseline) "
+    "and, the arm back, the links stay on the clutter (16-96 mm off, still 'tracked'): recovery never starts"))
+def test_arm_vanishes_over_a_textured_background(textured_pair):
+    run = _vanish_run(textured_pair, {"lost_after_s": 0.2})
+    _check_vanish_and_recovery(run)
+
+
+def test_black_frames_keep_the_state_and_tracking_resumes(plain_pair):
+    """Black frames in the middle: frame_ok False, no link tracked, the state frozen; then tracked again."""
+    seq = linktrack.Sequence.open(plain_pair[0])
+    tracker = linktrack.Tracker(seq.arm, seq.camera)
+    tracker.reset(seq.initial_poses, 0, seq.fps)
+    black = np.zeros((seq.camera.height, seq.camera.width, 3), np.uint8)
+    a, b = GAP
+    for f in range(seq.frames):
+        if f == a:
+            frozen = tracker.poses
+        s = tracker.step(black if a <= f < b else seq.image(f), seq.camera_poses[f])
+        if a <= f < b:
+            assert not s["frame_ok"] and s["problem"], f
+            assert "tracked" not in s["states"] and not np.any(s["inliers"]), f
+            np.testing.assert_array_equal(tracker.poses, frozen)  # nothing moves while nothing is seen
+        elif f >= b + 1:
+            assert s["frame_ok"], f
+            assert s["states"][:FIRST_LINKS] == ["tracked"] * FIRST_LINKS, (f, s["states"])
+    # Measured: links 0-3 within 6.1 mm at the last frame.
+    assert _link_errors_mm_deg(seq, s["poses"], seq.frames - 1)[:FIRST_LINKS].max() < 30.0
+
+
+# --------------------------------------------------------------------------
+# Unusable frames
+
+DETERMINISTIC = {"refine": {"time_budget_ms": 0}}  # no wall-clock budget: the same input, the same poses
+
+
+@pytest.mark.parametrize("kind", ["black", "empty", "constant grey", "wrong size"])
+def test_bad_frame_does_not_corrupt_the_state(small_seq, kind):
+    seq = linktrack.Sequence.open(small_seq)
+    H, W = seq.camera.height, seq.camera.width
+    textured = np.random.default_rng(0).integers(0, 256, (100, 120, 3), dtype=np.uint8)
+    bad = {"black": np.zeros((H, W, 3), np.uint8), "empty": np.zeros((0, 0, 3), np.uint8),
+           "constant grey": np.full((H, W), 128, np.uint8), "wrong size": textured}[kind]
+    with_bad, without = (linktrack.Tracker(seq.arm, seq.camera, DETERMINISTIC) for _ in range(2))
+    for t in (with_bad, without):
+        t.reset(seq.initial_poses, 0, seq.fps)
+    for f in range(4):
+        s1, s2 = with_bad.step(seq.image(f), seq.camera_poses[f]), without.step(seq.image(f), seq.camera_poses[f])
+        np.testing.assert_array_equal(s1["poses"], s2["poses"])
+    before = with_bad.poses
+    s = with_bad.step(bad, seq.camera_poses[4])
+    assert s["frame_ok"] is False and s["problem"], s["problem"]
+    assert s["states"] == ["filled"] * len(seq.arm.link_names)
+    assert s["poses"].shape == before.shape and np.all(np.isfinite(s["poses"]))
+    np.testing.assert_array_equal(with_bad.poses, before)
+    # The next good frame gives what it gives without the bad one in between.
+    s1 = with_bad.step(seq.image(4), seq.camera_poses[4])
+    s2 = without.step(seq.image(4), seq.camera_poses[4])
+    assert s1["frame_ok"] and s1["states"] == s2["states"]
+    np.testing.assert_allclose(s1["poses"], s2["poses"], atol=1e-9)
+    assert s1["states"][0] == "tracked"
+
+
+def test_bad_image_types_are_errors(small_seq):
+    seq = linktrack.Sequence.open(small_seq)
+    tracker = linktrack.Tracker(seq.arm, seq.camera)
+    tracker.reset(seq.initial_poses, 0, seq.fps)
+    image, T = seq.image(0), seq.camera_poses[0]
+    with pytest.raises(linktrack.Error, match="uint8"):
+        tracker.step(image.astype(np.float32), T)
+    with pytest.raises(linktrack.Error, match=r"\(H, W, 3\)"):
+        tracker.step(image[..., :2].copy(), T)
+    with pytest.raises(linktrack.Error, match="T_world_camera"):
+        tracker.step(image, np.eye(3))
+    np.testing.assert_array_equal(tracker.poses, np.stack([seq.initial_poses[n] for n in seq.arm.link_names]))
+    assert tracker.step(image, T)["frame_ok"]
+
+
+# --------------------------------------------------------------------------
+# The Python API
+
+def test_tracker_config_errors_name_the_key(small_seq, tmp_path):
+    seq = linktrack.Sequence.open(small_seq)
+    with pytest.raises(linktrack.Error, match="gird"):
+        linktrack.Tracker(seq.arm, seq.camera, {"gird": {"A": 1}})
+    with pytest.raises(linktrack.Error, match=r"refine\.alpah: unknown key"):
+        linktrack.Tracker(seq.arm, seq.camera, {"refine": {"alpah": 1.0}})
+    with pytest.raises(linktrack.Error, match=r"grid\.A: expected an integer"):
+        linktrack.Tracker(seq.arm, seq.camera, '{"grid": {"A": "four"}}')
+    with pytest.raises(linktrack.Error, match="config must be"):
+        linktrack.Tracker(seq.arm, seq.camera, 5)
+    with pytest.raises(FileNotFoundError, match="absent.json"):
+        linktrack.Tracker(seq.arm, seq.camera, str(tmp_path / "absent.json"))
+    path = tmp_path / "c.json"
+    path.write_text('{"grid": {"A": 2, "B": 1}, "lost_after_s": 0.5}')
+    t = linktrack.Tracker(seq.arm, seq.camera, str(path))
+    cfg = json.loads(t.config)
+    assert cfg["grid"]["A"] == 2 and cfg["grid"]["B"] == 1 and cfg["lost_after_s"] == 0.5
+    assert cfg["refine"] == json.loads(linktrack.default_tracker_config())["refine"]  # the rest: defaults
+
+
+def test_default_config_is_valid_json_and_round_trips():
+    text = linktrack.default_tracker_config()
+    cfg = json.loads(text)
+    for key in ("grid", "recovery_grid", "edges", "engine", "refine", "lost_after_s", "min_tracked_links"):
+        assert key in cfg
+    assert linktrack.check_tracker_config(text) == text
+    assert linktrack.check_tracker_config(cfg) == text
+    partial = json.loads(linktrack.check_tracker_config({"lost_after_s": 2.0}))
+    assert partial["lost_after_s"] == 2.0 and partial["grid"] == cfg["grid"]
+
+
+def test_reset_checks_the_poses(small_seq):
+    seq = linktrack.Sequence.open(small_seq)
+    names = seq.arm.link_names
+    tracker = linktrack.Tracker(seq.arm, seq.camera)
+    stack = np.stack([seq.initial_poses[n] for n in names])
+    with pytest.raises(linktrack.Error, match=f"{len(names) - 1} poses for an arm of {len(names)} links"):
+        tracker.reset(stack[:-1])
+    missing = dict(seq.initial_poses)
+    del missing[names[3]]
+    with pytest.raises(linktrack.Error, match=names[3]):
+        tracker.reset(missing)
+    with pytest.raises(linktrack.Error, match="fps"):
+        tracker.reset(stack, 0, 0.0)
+    tracker.reset(stack, 0, seq.fps)
+    np.testing.assert_allclose(tracker.poses, stack, atol=1e-9)
+
+
+def test_step_returns_what_the_docstring_says(small_seq):
+    seq = linktrack.Sequence.open(small_seq)
+    n = len(seq.arm.link_names)
+    tracker = linktrack.Tracker(seq.arm, seq.camera)
+    tracker.reset(seq.initial_poses, 3, seq.fps)
+    s = tracker.step(seq.image(0), seq.camera_poses[0])
+    assert s["frame"] == 3
+    assert s["poses"].shape == (n, 4, 4) and s["poses"].dtype == np.float64
+    np.testing.assert_allclose(s["poses"][:, 3], np.tile([0, 0, 0, 1.0], (n, 1)))
+    assert isinstance(s["states"], list) and len(s["states"]) == n and set(s["states"]) <= STATES
+    assert s["scores"].shape == (n,) and np.all(s["scores"] >= 0)
+    assert s["inliers"].shape == (n,) and np.issubdtype(s["inliers"].dtype, np.integer)
+    assert len(s["contours"]) == n and all(c.ndim == 2 and c.shape[1] == 2 for c in s["contours"])
+    assert s["frame_ok"] is True and s["problem"] == "" and s["recovered"] is False
+    assert set(s["rig"]) == {"ring_angle_deg", "pitch_deg", "in_view_fraction"}
+    assert set(tracking.STAGES) <= set(s["timings"]) and s["timings"]["total_ms"] > 0
+    np.testing.assert_array_equal(tracker.poses, s["poses"])
+    assert s["states"][0] == "tracked"
+    assert tracker.step(seq.image(1), seq.camera_poses[1])["frame"] == 4
+
+
+# --------------------------------------------------------------------------
+# linktrack track
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "linktrack.cli", *args], capture_output=True, text=True,
+                          env=dict(os.environ))
+
+
+def _check_output_folder(out: str, names: list, frames: int) -> None:
+    for n in names:
+        with open(os.path.join(out, f"{n}.txt")) as fh:
+            rows = [ln for ln in fh if ln.strip() and not ln.startswith("#")]
+        assert len(rows) == frames and all(len(r.split()) == 8 for r in rows), n
+    with open(os.path.join(out, "status.csv")) as fh:
+        lines = fh.read().splitlines()
+    assert lines[0] == "frame,link,state,score,inliers"
+    assert len(lines) == 1 + frames * len(names)
+    assert {ln.split(",")[2] for ln in lines[1:]} <= STATES
+    with open(os.path.join(out, "rig.csv")) as fh:
+        rig = fh.read().splitlines()
+    assert rig[0] == "frame,ring_angle_deg,pitch_deg,in_view_fraction" and len(rig) == 1 + frames
+
+
+def test_cli_track_sequence(small_seq, tmp_path):
+    seq = linktrack.Sequence.open(small_seq)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    p = run_cli("track", small_seq, "--out", str(out), "--quiet")
+    assert p.returncode == 0, p.stderr
+    _check_output_folder(str(out), seq.arm.link_names, seq.frames)
+    assert (out / "notes.txt").read_text() == "mine"
+    assert json.loads((out / "config.json").read_text()) == json.loads(linktrack.default_tracker_config())
+    # Ground truth exists: the accuracy table follows.
+    assert f"tracked {seq.frames} frames" in p.stdout
+    assert "overall in view" in p.stdout
+    for n in seq.arm.link_names:
+        assert any(line.startswith(n) for line in p.stdout.splitlines()), n
+    r = linktrack.evaluate(seq, str(out))
+    assert r["overall"]["all"]["missing"] == 0
+
+
+def test_cli_print_config(tmp_path):
+    p = run_cli("track", "--print-config")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout) == json.loads(linktrack.default_tracker_config())
+    cfg = tmp_path / "c.json"
+    cfg.write_text('{"min_tracked_links": 2}')
+    p = run_cli("track", "--print-config", "--config", str(cfg))
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["min_tracked_links"] == 2
+
+
+def _bad_input(kind: str, small_seq: str, tmp: str) -> tuple[list, str]:
+    """(arguments, text the message must hold) for a bad input of `kind`."""
+    if kind == "missing sequence.json":
+        return [os.path.join(tmp, "nowhere", "sequence.json")], "not found"
+    if kind == "wrong format":
+        bad = os.path.join(tmp, "badseq")
+        shutil.copytree(small_seq, bad)
+        path = os.path.join(bad, "sequence.json")
+        with open(path) as fh:
+            meta = json.load(fh)
+        meta["format"] = "linkseq/9"
+        with open(path, "w") as fh:
+            json.dump(meta, fh)
+        return [bad], "linkseq/1"
+    if kind == "unknown config key":
+        cfg = os.path.join(tmp, "typo.json")
+        with open(cfg, "w") as fh:
+            fh.write('{"refine": {"alpah": 1.0}}')
+        return [small_seq, "--config", cfg], "refine.alpah: unknown key"
+    if kind == "missing config":
+        return [small_seq, "--config", os.path.join(tmp, "absent.json")], "absent.json"
+    if kind == "no source":
+        return [], "give a sequence folder"
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize("kind", ["missing sequence.json", "wrong format", "unknown config key", "missing config",
+                                  "no source"])
+def test_cli_track_bad_input(small_seq, tmp_path, kind):
+    args, text = _bad_input(kind, small_seq, str(tmp_path))
+    out = tmp_path / "out"
+    p = run_cli("track", *args, "--out", str(out), "--quiet")
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert p.stderr.startswith("linktrack track: ") and text in p.stderr, p.stderr
+    assert not out.exists()
+
+
+def test_cli_track_missing_folder_fails_cleanly(tmp_path):
+    p = run_cli("track", str(tmp_path / "nowhere"), "--out", str(tmp_path / "out"), "--quiet")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "tracking.py run_cli: a SOURCE that is neither a folder nor a sequence.json is taken for a video, so "
+    "a mistyped sequence folder gets 'a video or camera needs --arm, --calibration and --initial-poses' "
+    "instead of a message that names the missing path"))
+def test_cli_track_missing_folder_is_named(tmp_path):
+    missing = str(tmp_path / "nowhere")
+    p = run_cli("track", missing, "--out", str(tmp_path / "out"), "--quiet")
+    assert p.returncode == 2 and missing in p.stderr, p.stderr
+
+
+def test_cli_track_video(small_seq, tmp_path):
+    seq = linktrack.Sequence.open(small_seq)
+    video = str(tmp_path / "clip.avi")
+    frames = 6
+    writer = _core.VideoWriter(video, seq.fps, seq.camera.width, seq.camera.height)
+    for f in range(frames):
+        writer.write(seq.image(f))
+    writer.close()
+    out = tmp_path / "out"
+    p = run_cli("track", video, "--arm", os.path.join(small_seq, "arm", "arm.json"),
+                "--calibration", os.path.join(small_seq, "sequence.json"),
+                "--initial-poses", os.path.join(small_seq, "initial_link_poses.json"),
+                "--camera-poses", os.path.join(small_seq, "camera_poses.txt"), "--out", str(out), "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert f"tracked {frames} frames" in p.stdout
+    _check_output_folder(str(out), seq.arm.link_names, frames)
+    # MJPG frames track like the PNGs: measured link0 within 1.5 mm of the truth.
+    r = linktrack.evaluate(seq, str(out), predicted_frames_only=True)
+    assert r["frames"] == frames and r["overall"]["all"]["missing"] == 0
+    assert r["links"][seq.arm.link_names[0]]["t_median_mm"] < 5.0
