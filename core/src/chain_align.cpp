@@ -150,6 +150,27 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
     if (max_rot < 1e-3) break;
   }
   T_world_link = T;
+  // The fit's own evidence at the result, as the engine would score it.
+  recontour();
+  res.link_scores.assign(n, 0.0);
+  res.image_score = 0;
+  for (int l = 0; l < n; ++l) {
+    if (!res.used[l]) continue;
+    double sum = 0;
+    int count = 0;
+    for (const Eigen::Vector3f& pm : points[l]) {
+      const Eigen::Vector3d xc = T_cam_world * (T[l] * pm.cast<double>());
+      if (xc.z() <= 1e-3) continue;
+      const double u = fx * xc.x() / xc.z() + sk * xc.y() / xc.z() + cx, v = fy * xc.y() / xc.z() + cy;
+      double d;
+      Eigen::Vector2d grad;
+      if (!sample_distance(D, u, v, d, grad)) continue;
+      sum += std::min(d, params.inlier_px);
+      ++count;
+    }
+    res.link_scores[l] = count ? sum / count : params.inlier_px;
+    res.image_score += res.link_scores[l];
+  }
   return res;
 }
 

@@ -165,7 +165,13 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     std::vector<Pose> start = predicted;
     for (int l = 0; l < n; ++l)
       if (tracked[l] && config_.start_from_grid) start[l].linear() = est[l].linear();
-    align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain);
+    ChainAlignResult fit = align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain);
+    if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts) {
+      // Also from the last poses: an extrapolated error must not run away.
+      std::vector<Pose> still = poses_;
+      ChainAlignResult fit2 = align_chain(engine_, arm_, T_world_cam, edges.distance, still, config_.chain);
+      if (fit2.image_score < fit.image_score) start = still;
+    }
     // A link stays tracked when it also sits well at the fitted pose.
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;

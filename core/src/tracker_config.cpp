@@ -149,6 +149,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("switch_margin_px", c.switch_margin_px)
       .add("alignment", c.alignment)
       .add("start_from_grid", c.start_from_grid)
+      .add("two_starts", c.two_starts)
       .nest("chain", std::move(chain))
       .nest("align", std::move(align))
       .nest("refine", std::move(refine))

@@ -252,7 +252,7 @@ TEST(Refine, TimeForEightLinksOf150Points) {
   double gap_before = 0;
   for (int rep = 0; rep < 10; ++rep) {
     std::vector<Pose> T = est;
-    RefineResult r = refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, in, T);  // default budget 3 ms
+    RefineResult r = refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, in, T);  // default budget
     ms.push_back(r.ms), gaps.push_back(max_of(r.gaps_after));
     evals += r.evaluations;
     gap_before = max_of(r.gaps_before);
@@ -273,9 +273,8 @@ TEST(Refine, TimeForEightLinksOf150Points) {
   std::printf("[ timing   ] refine_arm 8 links x 150 points: median %.2f ms (min %.2f, max %.2f), %.0f evaluations "
               "on average, max gap %.2f -> %.3f mm (median of the runs)\n",
               ms[5], ms[0], ms[9], evals / 10.0, 1e3 * gap_before, 1e3 * median_gap);
-  EXPECT_LT(ms[5], 30.0);  // generous: the budget is 3 ms, the machine is shared
-  // How far 3 ms get depends on the machine's load (a run that loses its
-  // time slice may stop after an evaluation or two): ask the median for progress.
+  // Speed is the benchmarks' business (linktrack bench track), not a test's:
+  // the machines are shared. The budget is evaluations, so progress is not.
   EXPECT_LT(median_gap, 0.5 * gap_before);
 }
 

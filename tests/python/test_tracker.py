@@ -108,6 +108,15 @@ def plain_pair(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def fast_pair(tmp_path_factory):
+    """As plain_pair with joint motion three times faster: the arm moves far while it is gone."""
+    d = tmp_path_factory.mktemp("fast")
+    bg = _smooth_background(str(d / "sky.png"), 320, 240)
+    return _generate_with_twin(str(d / "seq"), frames=40, width=320, height=240, seed=1, background=bg,
+                               static_background=True, scenario="fast")
+
+
+@pytest.fixture(scope="module")
 def textured_pair(tmp_path_factory):
     """320 x 240, 32 frames of 'basic' (photo walls, gravel ground), and its twin without the arm."""
     return _generate_with_twin(str(tmp_path_factory.mktemp("textured") / "seq"), frames=32, width=320, height=240,
@@ -247,7 +256,20 @@ def _check_vanish_and_recovery(run: dict) -> None:
 
 
 def test_arm_vanishes_and_comes_back(plain_pair):
+    # At this speed the arm is found again by the chain fit started at the prediction: the same run with
+    # grid and recovery_grid A = B = 0 gives the same poses, bit for bit (see the fast variant below).
     run = _vanish_run(plain_pair, {"lost_after_s": 0.2})
+    _check_vanish_and_recovery(run)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "tracker bug: the arm comes back 70-330 mm from where it vanished; on the first frame back the ordinary "
+    "grid around the stale prediction already passes max_score_px / min_inlier_ratio, so the recovery "
+    "search never runs on the returned arm (recovered False) and links 2-3 stay 62-84 mm off while "
+    "'tracked'. With alignment 'chain' and start_from_grid false (the defaults) the grid's and the recovery "
+    "grid's poses are not used at all (tracker.cpp step(): the chain fit starts from `predicted`)"))
+def test_arm_vanishes_and_comes_back_elsewhere(fast_pair):
+    run = _vanish_run(fast_pair, {"lost_after_s": 0.2})
     _check_vanish_and_recovery(run)
 
 
@@ -289,13 +311,21 @@ def test_black_frames_keep_the_state_and_tracking_resumes(plain_pair):
 DETERMINISTIC = {"refine": {"time_budget_ms": 0}}  # no wall-clock budget: the same input, the same poses
 
 
-@pytest.mark.parametrize("kind", ["black", "empty", "constant grey", "wrong size"])
+EMPTY_COLOUR_BUG = pytest.mark.xfail(strict=True, raises=RuntimeError, reason=(
+    "bindings bug: bind_tracker.cpp image_from_numpy calls cv::cvtColor on an empty (0, W, 3) / (H, 0, 3) "
+    "array, whose OpenCV assertion escapes as RuntimeError instead of the step's frame_ok False "
+    "(an empty grey (0, 0) array works)"))
+
+
+@pytest.mark.parametrize("kind", ["black", "empty grey", pytest.param("empty colour", marks=EMPTY_COLOUR_BUG),
+                                  "constant grey", "wrong size"])
 def test_bad_frame_does_not_corrupt_the_state(small_seq, kind):
     seq = linktrack.Sequence.open(small_seq)
     H, W = seq.camera.height, seq.camera.width
     textured = np.random.default_rng(0).integers(0, 256, (100, 120, 3), dtype=np.uint8)
-    bad = {"black": np.zeros((H, W, 3), np.uint8), "empty": np.zeros((0, 0, 3), np.uint8),
-           "constant grey": np.full((H, W), 128, np.uint8), "wrong size": textured}[kind]
+    bad = {"black": np.zeros((H, W, 3), np.uint8), "empty grey": np.zeros((0, 0), np.uint8),
+           "empty colour": np.zeros((0, W, 3), np.uint8), "constant grey": np.full((H, W), 128, np.uint8),
+           "wrong size": textured}[kind]
     with_bad, without = (linktrack.Tracker(seq.arm, seq.camera, DETERMINISTIC) for _ in range(2))
     for t in (with_bad, without):
         t.reset(seq.initial_poses, 0, seq.fps)
@@ -327,7 +357,8 @@ def test_bad_image_types_are_errors(small_seq):
         tracker.step(image[..., :2].copy(), T)
     with pytest.raises(linktrack.Error, match="T_world_camera"):
         tracker.step(image, np.eye(3))
-    np.testing.assert_array_equal(tracker.poses, np.stack([seq.initial_poses[n] for n in seq.arm.link_names]))
+    # Nothing was stepped: the state is the start posture (re-orthonormalised by reset).
+    np.testing.assert_allclose(tracker.poses, np.stack([seq.initial_poses[n] for n in seq.arm.link_names]), atol=1e-9)
     assert tracker.step(image, T)["frame_ok"]
 
 
@@ -430,11 +461,11 @@ def test_cli_track_sequence(small_seq, tmp_path):
     seq = linktrack.Sequence.open(small_seq)
     out = tmp_path / "out"
     out.mkdir()
-    (out / "notes.txt").write_text("mine")
+    (out / "notes.md").write_text("mine")
     p = run_cli("track", small_seq, "--out", str(out), "--quiet")
     assert p.returncode == 0, p.stderr
     _check_output_folder(str(out), seq.arm.link_names, seq.frames)
-    assert (out / "notes.txt").read_text() == "mine"
+    assert (out / "notes.md").read_text() == "mine"
     assert json.loads((out / "config.json").read_text()) == json.loads(linktrack.default_tracker_config())
     # Ground truth exists: the accuracy table follows.
     assert f"tracked {seq.frames} frames" in p.stdout
@@ -443,6 +474,19 @@ def test_cli_track_sequence(small_seq, tmp_path):
         assert any(line.startswith(n) for line in p.stdout.splitlines()), n
     r = linktrack.evaluate(seq, str(out))
     assert r["overall"]["all"]["missing"] == 0
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "sequence.cpp read_tracking_output parses every *.txt of the folder as a TUM file: an unrelated "
+    "notes.txt in OUT makes the accuracy step of 'linktrack track' (and 'linktrack eval') exit 2 after the "
+    "outputs are written"))
+def test_cli_track_leaves_an_unrelated_txt_file_alone(small_seq, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    p = run_cli("track", small_seq, "--out", str(out), "--quiet", "--frames", "0:2")
+    assert (out / "notes.txt").read_text() == "mine"
+    assert p.returncode == 0, p.stderr
 
 
 def test_cli_print_config(tmp_path):

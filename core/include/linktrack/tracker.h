@@ -84,6 +84,7 @@ struct TrackerConfig {
   // After the grid search: "chain" fits all links through the kinematic chain
   // (joint rotations), "links" aligns each tracked link on its own, "none" keeps the grid's poses.
   std::string alignment = "chain";
+  bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
   bool start_from_grid = false;   // the chain fit starts from the grid's best rotations of tracked links (else the prediction)
   ChainAlignParams chain;
   AlignParams align;
