@@ -40,7 +40,8 @@ std::vector<Pose> close_chain(const Arm& arm, const std::vector<Pose>& T) {
 }
 
 ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const Pose& T_world_cam,
-                             const cv::Mat& D, std::vector<Pose>& T_world_link, const ChainAlignParams& params) {
+                             const cv::Mat& D, std::vector<Pose>& T_world_link, const ChainAlignParams& params,
+                             const OcclusionImage* occlusion, double occlusion_margin_m) {
   const int n = arm.num_links();
   const Camera& cam = engine.camera();
   const double fx = cam.fx(), fy = cam.fy(), cx = cam.cx(), cy = cam.cy(), sk = cam.K()(0, 1);
@@ -69,6 +70,13 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
       if (!res.used[l]) continue;
       const size_t stride = params.max_points > 0 ? std::max<size_t>(1, s.size() / params.max_points) : 1;
       for (size_t i = 0; i < s.size(); i += stride) {
+        if (occlusion) {
+          const int x = static_cast<int>(std::floor(s[i].px.x() + 0.5f)), y = static_cast<int>(std::floor(s[i].px.y() + 0.5f));
+          if (x >= 0 && y >= 0 && x < occlusion->label.cols && y < occlusion->label.rows) {
+            const int lab = occlusion->label.at<int>(y, x);
+            if (lab >= 0 && lab != l && occlusion->depth.at<float>(y, x) < s[i].depth - occlusion_margin_m) continue;
+          }
+        }
         points[l].push_back(s[i].model);
         normals[l].push_back(Eigen::Vector2f(-s[i].dir.y(), s[i].dir.x()));
       }

@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "linktrack/error.h"
+#include "linktrack/render.h"
 #include "scoring_backend.h"
 
 namespace linktrack {
@@ -95,6 +96,15 @@ ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<
   backend_->score(in, r);
   r.timings.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+OcclusionImage TemplateEngine::render_occlusion(const std::vector<Pose>& T_cam_link) {
+  if (static_cast<int>(T_cam_link.size()) != num_links())
+    throw FormatError("engine.render_occlusion: " + std::to_string(T_cam_link.size()) + " poses, the arm has " +
+                      std::to_string(num_links()) + " links");
+  if (!renderer_) renderer_ = std::make_unique<Renderer>(camera_, meshes_, device_, 1);
+  RenderOutput r = renderer_->render_depth_labels(T_cam_link);
+  return {r.depth, r.label};
 }
 
 std::vector<ContourSample> TemplateEngine::make_template(int link, const Pose& T_cam_link) const {

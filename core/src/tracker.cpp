@@ -81,13 +81,14 @@ std::vector<Pose> Tracker::predict() const {
 
 void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
                     const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
-                    std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out) {
+                    std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out,
+                    const OcclusionImage* occ) {
   const int n = arm_.num_links();
   const Pose T_cam_world = T_world_cam.inverse();
   std::vector<std::vector<Pose>> hyps(n);
   for (int l = 0; l < n; ++l)
     hyps[l] = viewpoint_hypotheses(T_cam_world * predicted[l], grid_pivot(arm_.links()[l], grid.pivot), grid);
-  ScoreResult r = engine_.score(edges.distance, hyps);
+  ScoreResult r = engine_.score(edges.distance, hyps, occ);
   out.timings.engine = r.timings;
   const int centre = grid.index(0, 0);
   for (int l = 0; l < n; ++l) {
@@ -148,12 +149,20 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   std::vector<bool> tracked(n, false);
   std::vector<double> scores(n, config_.engine.inlier_px);
   std::vector<int> inliers(n, 0);
-  match(edges, T_world_cam, predicted, config_.grid, est, tracked, scores, inliers, out);
+  // The arm at its prediction: which link hides which (step 7, beyond the patent).
+  OcclusionImage occ;
+  if (config_.occlusion) {
+    std::vector<Pose> T_cam_pred(n);
+    for (int l = 0; l < n; ++l) T_cam_pred[l] = T_world_cam.inverse() * predicted[l];
+    occ = engine_.render_occlusion(T_cam_pred);
+  }
+  const OcclusionImage* occ_ptr = config_.occlusion ? &occ : nullptr;
+  match(edges, T_world_cam, predicted, config_.grid, est, tracked, scores, inliers, out, occ_ptr);
   int n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
   if (n_tracked < config_.min_tracked_links) {
     // The arm is lost: search wider around the last good poses.
     out.recovered = true;
-    match(edges, T_world_cam, poses_, config_.recovery_grid, est, tracked, scores, inliers, out);
+    match(edges, T_world_cam, poses_, config_.recovery_grid, est, tracked, scores, inliers, out, occ_ptr);
     n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
   }
   out.timings.match_ms = ms_since(t);
@@ -165,11 +174,13 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     std::vector<Pose> start = predicted;
     for (int l = 0; l < n; ++l)
       if (tracked[l] && config_.start_from_grid) start[l].linear() = est[l].linear();
-    ChainAlignResult fit = align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain);
+    ChainAlignResult fit = align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain, occ_ptr,
+                                       config_.engine.occlusion_margin_m);
     if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts) {
       // Also from the last poses: an extrapolated error must not run away.
       std::vector<Pose> still = poses_;
-      ChainAlignResult fit2 = align_chain(engine_, arm_, T_world_cam, edges.distance, still, config_.chain);
+      ChainAlignResult fit2 = align_chain(engine_, arm_, T_world_cam, edges.distance, still, config_.chain, occ_ptr,
+                                          config_.engine.occlusion_margin_m);
       if (fit2.image_score < fit.image_score) start = still;
     }
     // A link stays tracked when it also sits well at the fitted pose.

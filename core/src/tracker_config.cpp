@@ -147,6 +147,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("max_score_px", c.max_score_px)
       .add("min_in_image", c.min_in_image)
       .add("switch_margin_px", c.switch_margin_px)
+      .add("occlusion", c.occlusion)
       .add("alignment", c.alignment)
       .add("start_from_grid", c.start_from_grid)
       .add("two_starts", c.two_starts)

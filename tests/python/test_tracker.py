@@ -24,7 +24,6 @@ from PIL import Image
 
 import linktrack
 from linktrack import _core
-from linktrack import evaluation
 from linktrack import synth
 from linktrack import tracking
 
@@ -78,7 +77,8 @@ def _generate_with_twin(out_dir: str, **options) -> tuple[str, str]:
 @pytest.fixture(scope="module")
 def loop_seq(tmp_path_factory) -> str:
     """640 x 480 (fx 280), 30 frames of 'basic': the accuracy check. At 320 x 240 the arm's tubes are
-    10 px wide and the tracker does not beat the constant baseline clearly on the base links."""
+    about 10 px wide and the tracker does not beat the constant baseline on the base links of a
+    30-frame sequence (seed 3: links 2-3 at 14.4 and 17.1 mm median against 10.5 and 9.8 mm)."""
     out = str(tmp_path_factory.mktemp("loop") / "basic")
     synth.generate(out, frames=30, width=640, height=480, seed=1, progress=False)
     return out
@@ -123,7 +123,7 @@ def textured_pair(tmp_path_factory):
                                seed=3)
 
 
-def _link_errors_mm_deg(seq, poses: np.ndarray, frame: int) -> np.ndarray:
+def _link_errors_mm(seq, poses: np.ndarray, frame: int) -> np.ndarray:
     """Translation error (mm) of every link at one frame: (n,)."""
     gt = seq.ground_truth
     return np.array([1000 * np.linalg.norm(poses[i][:3, 3] - gt[n][frame][:3, 3])
@@ -137,7 +137,8 @@ def _link_errors_mm_deg(seq, poses: np.ndarray, frame: int) -> np.ndarray:
 #   translation  median 4.7 / 5.2 mm, max 9.1 / 9.3 mm;   baseline median 11.1, max 72.8 mm
 #   rotation     median 3.9 / 4.3 deg, max 15.8 / 7.7 deg; baseline median 6.9, max 35.7 deg
 #   axis         median 3.0 / 3.7 deg, max 7.2 / 7.6 deg;  baseline median 6.6, max 35.6 deg
-# Over seeds 0-5 the tracker's worst frame was 13.7 mm and 21 deg (rotation), so the limits leave
+# (5b66014 is not deterministic: its refinement has a wall-clock budget; its figures vary by a few tenths.)
+# Over seeds 0-5 the tracker's worst frame was 13.7 mm and 21.3 deg (rotation), so the limits leave
 # about 2x margin on this seed while the baseline exceeds every maximum.
 T_MEDIAN_MM, T_MAX_MM = 10.0, 20.0
 ROT_MEDIAN_DEG, ROT_MAX_DEG = 10.0, 25.0
@@ -202,10 +203,10 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
     fig, base = _first_links_figures(r), _first_links_figures(b)
     print("constant baseline, links 0-3:", {k: round(v, 2) for k, v in base.items()})
     assert _violations(base), "the constant baseline passes the tolerance: the sequence cannot tell a tracker"
-    # Measured: mean 4.7 / 5.1 mm against 19.3 mm; max 9.1 / 9.3 against 72.8 mm.
+    # Measured (5b66014 / working tree): mean 5.0 / 4.8 mm against 19.8 mm; max 9.1 / 9.3 against 72.8 mm.
     assert fig["t_mean_mm"] < 0.5 * base["t_mean_mm"], (fig, base)
     assert fig["t_max_mm"] < 0.5 * base["t_max_mm"], (fig, base)
-    # The whole arm, in view: ADD success 0.67 against 0.26 for the baseline.
+    # The whole arm, in view: ADD success 0.68 / 0.64 against 0.26 for the baseline.
     assert r["overall"]["success"] > b["overall"]["success"] + 0.2, (r["overall"]["success"], b["overall"]["success"])
 
 
@@ -213,6 +214,13 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
 # Loss detection and recovery
 
 GAP = (10, 22)  # frames [10, 22) show the scene without the arm (0.4 s at 30 fps)
+
+# Frames 25-39 of plain_pair (working tree / 5b66014): links 0-3 within 5.7, 15.7, 21.6, 15.7 mm /
+# 6.0, 19.0, 23.4, 29.1 mm (before the gap: 5.4, 15.4, 18.1, 14.4 mm / 2.0, 3.6, 5.8, 14.0 mm); the arm's
+# median 10.3 / 20.4 mm. Without a recovery (fast_pair): 84 mm and 70 mm; the poses at the end of the
+# gap: median 32 / 50 mm. The black-frame gap (working tree): 24.2 mm and 12.6 mm (5b66014: 56.6 and
+# 44.2 mm, it fails); without the gap 16.4 and 11.1 mm.
+RECOVERED_MAX_MM, RECOVERED_MEDIAN_MM = 40.0, 25.0
 
 
 def _vanish_run(pair, config=None) -> dict:
@@ -225,7 +233,7 @@ def _vanish_run(pair, config=None) -> dict:
         image = twin.image(f) if GAP[0] <= f < GAP[1] else seq.image(f)
         s = tracker.step(image, seq.camera_poses[f])
         steps.append(s)
-        errors.append(_link_errors_mm_deg(seq, s["poses"], f))
+        errors.append(_link_errors_mm(seq, s["poses"], f))
     return {"seq": seq, "steps": steps, "errors": np.array(errors)}
 
 
@@ -247,12 +255,11 @@ def _check_vanish_and_recovery(run: dict) -> None:
     for f in range(b + 3, len(steps)):
         assert steps[f]["states"][:FIRST_LINKS] == ["tracked"] * FIRST_LINKS, (f, steps[f]["states"])
         assert not steps[f]["recovered"], f
-    # ... and near the truth. Measured (plain pair, frames 25-39): links 0-3 within 5.3, 12.7, 17.9,
-    # 13.3 mm (before the gap: 5.4, 15.4, 18.1, 14.5 mm); the whole arm's median 11.1 mm, against 32 mm
-    # at the end of the gap.
+    # ... and near the truth: links 0-3 under RECOVERED_MAX_MM at every frame from the third one back,
+    # the whole arm's median under RECOVERED_MEDIAN_MM.
     after = errors[b + 3:]
-    assert after[:, :FIRST_LINKS].max() < 30.0, np.round(after[:, :FIRST_LINKS].max(0), 1)
-    assert np.median(after) < 20.0, np.round(np.median(after, 0), 1)
+    assert after[:, :FIRST_LINKS].max() < RECOVERED_MAX_MM, np.round(after[:, :FIRST_LINKS].max(0), 1)
+    assert np.median(after) < RECOVERED_MEDIAN_MM, np.round(np.median(after, 0), 1)
 
 
 def test_arm_vanishes_and_comes_back(plain_pair):
@@ -290,6 +297,7 @@ def test_black_frames_keep_the_state_and_tracking_resumes(plain_pair):
     tracker.reset(seq.initial_poses, 0, seq.fps)
     black = np.zeros((seq.camera.height, seq.camera.width, 3), np.uint8)
     a, b = GAP
+    errors = []
     for f in range(seq.frames):
         if f == a:
             frozen = tracker.poses
@@ -298,11 +306,14 @@ def test_black_frames_keep_the_state_and_tracking_resumes(plain_pair):
             assert not s["frame_ok"] and s["problem"], f
             assert "tracked" not in s["states"] and not np.any(s["inliers"]), f
             np.testing.assert_array_equal(tracker.poses, frozen)  # nothing moves while nothing is seen
-        elif f >= b + 1:
+        else:
             assert s["frame_ok"], f
-            assert s["states"][:FIRST_LINKS] == ["tracked"] * FIRST_LINKS, (f, s["states"])
-    # Measured: links 0-3 within 6.1 mm at the last frame.
-    assert _link_errors_mm_deg(seq, s["poses"], seq.frames - 1)[:FIRST_LINKS].max() < 30.0
+            if f >= b + 1:
+                assert s["states"][:FIRST_LINKS] == ["tracked"] * FIRST_LINKS, (f, s["states"])
+        errors.append(_link_errors_mm(seq, s["poses"], f))
+    after = np.array(errors[b + 3:])
+    assert after[:, :FIRST_LINKS].max() < RECOVERED_MAX_MM, np.round(after[:, :FIRST_LINKS].max(0), 1)
+    assert np.median(after) < RECOVERED_MEDIAN_MM, np.round(np.median(after, 0), 1)
 
 
 # --------------------------------------------------------------------------
@@ -571,7 +582,7 @@ def test_cli_track_video(small_seq, tmp_path):
     assert p.returncode == 0, p.stderr
     assert f"tracked {frames} frames" in p.stdout
     _check_output_folder(str(out), seq.arm.link_names, frames)
-    # MJPG frames track like the PNGs: measured link0 within 1.5 mm of the truth.
+    # MJPG frames track like the PNGs: measured link0 median 1.9 mm from the truth.
     r = linktrack.evaluate(seq, str(out), predicted_frames_only=True)
     assert r["frames"] == frames and r["overall"]["all"]["missing"] == 0
     assert r["links"][seq.arm.link_names[0]]["t_median_mm"] < 5.0

@@ -55,9 +55,12 @@ struct ChainAlignResult {
 // T_world_link: the start on entry (joints need not be closed: the chain is
 // rebuilt from the base's rotation and each link's rotation), the fit on
 // return. distance: CV_32F of the engine camera's size.
+// occlusion: optional depth/label image of the arm (near the start poses);
+// samples it shows hidden behind another link do not pull.
 ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const Pose& T_world_cam,
                              const cv::Mat& distance, std::vector<Pose>& T_world_link,
-                             const ChainAlignParams& params = {});
+                             const ChainAlignParams& params = {}, const OcclusionImage* occlusion = nullptr,
+                             double occlusion_margin_m = 0.004);
 
 // The chain rebuilt from each link's rotation: the base link's proximal
 // point at the mount, each child's proximal point at its parent's distal point.

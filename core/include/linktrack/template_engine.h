@@ -80,9 +80,14 @@ class TemplateEngine {
 
   // distance: CV_32F image of the camera's size, pixels. hypotheses[link]:
   // that link's T_cam_link hypotheses (each link needs at least one).
-  // occlusion: optional depth/label image of the arm at its predicted poses.
+  // occlusion: optional depth/label image of the arm at its predicted poses
+  // (render_occlusion).
   ScoreResult score(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
                     const OcclusionImage* occlusion = nullptr);
+
+  // The depth and link-label image of the whole arm at T_cam_link per link,
+  // rendered on the engine's device (the C++ reference renderer for "cpu").
+  OcclusionImage render_occlusion(const std::vector<Pose>& T_cam_link);
 
   // Every template's samples (CPU): [link][h].
   std::vector<std::vector<std::vector<ContourSample>>> templates(
@@ -101,6 +106,7 @@ class TemplateEngine {
   std::vector<ContourTable> tables_;
   std::vector<std::shared_ptr<const Mesh>> meshes_;
   std::unique_ptr<ScoringBackend> backend_;
+  std::unique_ptr<class Renderer> renderer_;  // made by the first render_occlusion()
   std::string device_;
 };
 

@@ -81,6 +81,9 @@ struct TrackerConfig {
   // The grid's best replaces the prediction only when it scores better by
   // this much (px): on a flat score the prediction is the better guess.
   double switch_margin_px = 0.05;
+  // Samples hidden by another link at its predicted pose do not count
+  // (depth and label image of the arm rendered each frame).
+  bool occlusion = true;
   // After the grid search: "chain" fits all links through the kinematic chain
   // (joint rotations), "links" aligns each tracked link on its own, "none" keeps the grid's poses.
   std::string alignment = "chain";
@@ -150,7 +153,7 @@ class Tracker {
   // Scores the grid around each link's prediction; fills best pose/score per link.
   void match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
              const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
-             std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out);
+             std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out, const OcclusionImage* occ);
 
   Arm arm_;
   Camera camera_;
