@@ -96,6 +96,13 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
     for (int l = 0; l < n; ++l) {
       if (!res.used[l]) continue;
       const Link& link = arm.links()[l];
+      // Per point, J = [J_self | J_a ...]: J_self = -Jx [R_l (p - proximal)]x
+      // (rotating the link itself) and, for an ancestor a, J_a = -Jx S_a with
+      // S_a = [R_a (distal_a - proximal_a)]x the same for every point of l.
+      // So the sums below are all the points contribute; the blocks of H
+      // follow from them at the end, whatever the depth of the chain.
+      Eigen::Matrix3d Q = Eigen::Matrix3d::Zero(), P = Eigen::Matrix3d::Zero(), M = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d r0 = Eigen::Vector3d::Zero(), r = Eigen::Vector3d::Zero();
       for (size_t pi = 0; pi < points[l].size(); ++pi) {
         const Eigen::Vector3f& pm = points[l][pi];
         const Eigen::Vector3d xw = T[l] * pm.cast<double>();
@@ -120,19 +127,29 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
         Eigen::Matrix<double, 2, 3> Jp;
         Jp << fx * iz, sk * iz, -(fx * xc.x() + sk * xc.y()) * iz * iz, 0, fy * iz, -fy * xc.y() * iz * iz;
         const Eigen::RowVector3d Jx = grad.transpose() * Jp * Rcw;  // d(distance)/d(world point)
-        // x moves with link a's rotation (about a's proximal joint) through
-        // the vector from that joint to x along the chain.
-        Eigen::Matrix<double, 1, Eigen::Dynamic> J = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(1, dim);
-        for (size_t k = 0; k < chain[l].size(); ++k) {
-          const int a = chain[l][k];
-          const Link& la = arm.links()[a];
-          const Eigen::Vector3d lever_vec =
-              k == 0 ? Eigen::Vector3d(T[l].linear() * (pm.cast<double>() - link.proximal))
-                     : Eigen::Vector3d(T[a].linear() * (la.distal - la.proximal));
-          J.segment<3>(3 * a) = -Jx * skew(lever_vec);
-        }
-        H += w * J.transpose() * J;
-        g += w * J.transpose() * d;
+        const Eigen::RowVector3d J0 = -Jx * skew(T[l].linear() * (pm.cast<double>() - link.proximal));
+        Q += w * J0.transpose() * J0;
+        P += w * J0.transpose() * Jx;
+        M += w * Jx.transpose() * Jx;
+        r0 += w * d * J0.transpose();
+        r += w * d * Jx.transpose();
+      }
+      const auto& anc = chain[l];
+      std::vector<Eigen::Matrix3d> S(anc.size());
+      for (size_t k = 1; k < anc.size(); ++k) {
+        const Link& la = arm.links()[anc[k]];
+        S[k] = skew(T[anc[k]].linear() * (la.distal - la.proximal));
+      }
+      H.block<3, 3>(3 * l, 3 * l) += Q;
+      g.segment<3>(3 * l) += r0;
+      for (size_t k = 1; k < anc.size(); ++k) {
+        const int a = anc[k];
+        const Eigen::Matrix3d Hsa = -P * S[k];
+        H.block<3, 3>(3 * l, 3 * a) += Hsa;
+        H.block<3, 3>(3 * a, 3 * l) += Hsa.transpose();
+        g.segment<3>(3 * a) += -S[k].transpose() * r;
+        for (size_t i = 1; i < anc.size(); ++i)
+          H.block<3, 3>(3 * anc[i], 3 * a) += S[i].transpose() * M * S[k];
       }
     }
     // Prior: each rotation from its start costs like moving the link's end,

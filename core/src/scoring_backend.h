@@ -25,6 +25,8 @@ class ScoringBackend {
   virtual ~ScoringBackend() = default;
   virtual const std::string& name() const = 0;
   virtual bool on_device() const = 0;
+  // The Vulkan device's type ("discrete", "integrated", "cpu" for lavapipe, ...); "reference" for the C++ path.
+  virtual std::string device_type() const = 0;
   // Fills samples/inliers/mean_distance/score/best and the timings of `out`,
   // already sized for num_links x max_hypotheses.
   virtual void score(const ScoringInput& in, ScoreResult& out) = 0;

@@ -102,7 +102,10 @@ OcclusionImage TemplateEngine::render_occlusion(const std::vector<Pose>& T_cam_l
   if (static_cast<int>(T_cam_link.size()) != num_links())
     throw FormatError("engine.render_occlusion: " + std::to_string(T_cam_link.size()) + " poses, the arm has " +
                       std::to_string(num_links()) + " links");
-  if (!renderer_) renderer_ = std::make_unique<Renderer>(camera_, meshes_, device_, 1);
+  // On a GPU the image is rendered there; on a CPU Vulkan device (lavapipe)
+  // the C++ renderer does the same work in about half the time.
+  if (!renderer_)
+    renderer_ = std::make_unique<Renderer>(camera_, meshes_, backend_->device_type() == "cpu" ? "cpu" : device_, 1);
   RenderOutput r = renderer_->render_depth_labels(T_cam_link);
   return {r.depth, r.label};
 }

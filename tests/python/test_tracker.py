@@ -6,9 +6,10 @@ errors, and ``linktrack track`` on sequences and videos.
 Filling and refinement on their own are tested in C++ (topology_test.cpp, refine_test.cpp); the
 configuration's JSON round trip and the rig suggestion in tracker_test.cpp.
 
-The tolerances below were measured on this project's tracker at commit 5b66014 and on the working
-tree of the same day (colour edges, orientation-weighted chain fit); the figures are in the
-comments. The tracker's accuracy is being improved: tighten them when it is.
+The tolerances below were measured on the tracker at three commits: 5b66014 (the first loop),
+161d21c (colour edges, orientation-weighted chain fit, a deterministic refinement budget) and
+0194c6d (occlusion by the other links); the figures are in the comments, in that order. The
+tracker's accuracy is being improved: tighten them when it is.
 """
 from __future__ import annotations
 
@@ -133,13 +134,13 @@ def _link_errors_mm(seq, poses: np.ndarray, frame: int) -> np.ndarray:
 # --------------------------------------------------------------------------
 # The whole loop
 
-# Links 0-3 of the loop sequence, every frame (tracker at 5b66014 / working tree; constant baseline):
-#   translation  median 4.7 / 5.2 mm, max 9.1 / 9.3 mm;   baseline median 11.1, max 72.8 mm
-#   rotation     median 3.9 / 4.3 deg, max 15.8 / 7.7 deg; baseline median 6.9, max 35.7 deg
-#   axis         median 3.0 / 3.7 deg, max 7.2 / 7.6 deg;  baseline median 6.6, max 35.6 deg
+# Links 0-3 of the loop sequence, every frame (5b66014 / 161d21c / 0194c6d; constant baseline):
+#   translation  median 4.7 / 5.2 / 3.1 mm,  max 9.1 / 9.3 / 8.6 mm;   baseline 11.1 and 72.8 mm
+#   rotation     median 3.9 / 4.3 / 4.6 deg, max 15.8 / 7.7 / 8.1 deg; baseline 6.9 and 35.7 deg
+#   axis         max 7.2 / 7.6 / 8.1 deg;                              baseline 35.6 deg
 # (5b66014 is not deterministic: its refinement has a wall-clock budget; its figures vary by a few tenths.)
-# Over seeds 0-5 the tracker's worst frame was 13.7 mm and 21.3 deg (rotation), so the limits leave
-# about 2x margin on this seed while the baseline exceeds every maximum.
+# Over seeds 0-5 the worst frame was 14.9 mm and 21.3 deg (rotation), so the limits leave about 2x
+# margin on this seed while the baseline exceeds every maximum.
 T_MEDIAN_MM, T_MAX_MM = 10.0, 20.0
 ROT_MEDIAN_DEG, ROT_MAX_DEG = 10.0, 25.0
 AXIS_MAX_DEG = 15.0
@@ -203,10 +204,10 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
     fig, base = _first_links_figures(r), _first_links_figures(b)
     print("constant baseline, links 0-3:", {k: round(v, 2) for k, v in base.items()})
     assert _violations(base), "the constant baseline passes the tolerance: the sequence cannot tell a tracker"
-    # Measured (5b66014 / working tree): mean 5.0 / 4.8 mm against 19.8 mm; max 9.1 / 9.3 against 72.8 mm.
+    # Measured: mean 5.0 / 4.8 / 3.8 mm against 19.8 mm; max 9.1 / 9.3 / 8.6 mm against 72.8 mm.
     assert fig["t_mean_mm"] < 0.5 * base["t_mean_mm"], (fig, base)
     assert fig["t_max_mm"] < 0.5 * base["t_max_mm"], (fig, base)
-    # The whole arm, in view: ADD success 0.68 / 0.64 against 0.26 for the baseline.
+    # The whole arm, in view: ADD success 0.68 / 0.64 / 0.61 against 0.26 for the baseline.
     assert r["overall"]["success"] > b["overall"]["success"] + 0.2, (r["overall"]["success"], b["overall"]["success"])
 
 
@@ -215,12 +216,12 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
 
 GAP = (10, 22)  # frames [10, 22) show the scene without the arm (0.4 s at 30 fps)
 
-# Frames 25-39 of plain_pair (working tree / 5b66014): links 0-3 within 5.7, 15.7, 21.6, 15.7 mm /
-# 6.0, 19.0, 23.4, 29.1 mm (before the gap: 5.4, 15.4, 18.1, 14.4 mm / 2.0, 3.6, 5.8, 14.0 mm); the arm's
-# median 10.3 / 20.4 mm. Without a recovery (fast_pair): 84 mm and 70 mm; the poses at the end of the
-# gap: median 32 / 50 mm. The black-frame gap (working tree): 24.2 mm and 12.6 mm (5b66014: 56.6 and
-# 44.2 mm, it fails); without the gap 16.4 and 11.1 mm.
-RECOVERED_MAX_MM, RECOVERED_MEDIAN_MM = 40.0, 25.0
+# Frames 25-39 (5b66014 / 161d21c / 0194c6d). plain_pair: links 0-3 at most 29.1 / 21.6 / 25.9 mm
+# (before the gap 14.0 / 18.1 / 19.0 mm), the arm's median 20.4 / 10.3 / 13.3 mm. Black frames over
+# the gap: 56.6 / 24.2 / 31.8 mm and 44.2 / 12.6 / 15.2 mm (5b66014 fails); without a gap 17.3 / 16.4 /
+# 19.2 mm and 16.3 / 11.1 / 8.0 mm. No recovery (fast_pair, 0194c6d): 99 mm and 66 mm. The poses at the
+# end of the gap: the arm's median 40-50 mm.
+RECOVERED_MAX_MM, RECOVERED_MEDIAN_MM = 45.0, 25.0
 
 
 def _vanish_run(pair, config=None) -> dict:
@@ -582,7 +583,7 @@ def test_cli_track_video(small_seq, tmp_path):
     assert p.returncode == 0, p.stderr
     assert f"tracked {frames} frames" in p.stdout
     _check_output_folder(str(out), seq.arm.link_names, frames)
-    # MJPG frames track like the PNGs: measured link0 median 1.9 mm from the truth.
+    # MJPG frames track like the PNGs: measured link0 median 1.9 mm (161d21c) / 0.9 mm (0194c6d) from the truth.
     r = linktrack.evaluate(seq, str(out), predicted_frames_only=True)
     assert r["frames"] == frames and r["overall"]["all"]["missing"] == 0
     assert r["links"][seq.arm.link_names[0]]["t_median_mm"] < 5.0

@@ -86,7 +86,8 @@ class TemplateEngine {
                     const OcclusionImage* occlusion = nullptr);
 
   // The depth and link-label image of the whole arm at T_cam_link per link,
-  // rendered on the engine's device (the C++ reference renderer for "cpu").
+  // rendered on the engine's GPU (by the C++ renderer for "cpu" and for CPU
+  // Vulkan devices, where it is faster).
   OcclusionImage render_occlusion(const std::vector<Pose>& T_cam_link);
 
   // Every template's samples (CPU): [link][h].

@@ -48,6 +48,7 @@ class CpuBackend : public ScoringBackend {
   }
   const std::string& name() const override { return name_; }
   bool on_device() const override { return false; }
+  std::string device_type() const override { return "reference"; }
 
   void score(const ScoringInput& in, ScoreResult& out) override {
     const auto t0 = std::chrono::steady_clock::now();

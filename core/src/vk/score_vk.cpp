@@ -130,6 +130,7 @@ class VulkanBackend : public ScoringBackend {
 
   const std::string& name() const override { return name_; }
   bool on_device() const override { return true; }
+  std::string device_type() const override { return ctx_.info().type; }
 
   void score(const ScoringInput& in, ScoreResult& out) override {
     const auto t_start = Clock::now();
