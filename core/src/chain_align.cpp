@@ -177,10 +177,13 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   T_world_link = T;
   // The fit's own evidence at the result, as the engine would score it.
   recontour();
-  res.link_scores.assign(n, 0.0);
+  res.link_scores.assign(n, params.inlier_px);
   res.image_score = 0;
   for (int l = 0; l < n; ++l) {
-    if (!res.used[l]) continue;
+    if (!res.used[l]) {
+      res.image_score += params.inlier_px;  // unseen counts as worst, so fits with different used sets compare
+      continue;
+    }
     double sum = 0;
     int count = 0;
     for (const Eigen::Vector3f& pm : points[l]) {

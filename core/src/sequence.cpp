@@ -209,12 +209,19 @@ void write_tracking_output(const std::string& dir, const TrackingOutput& out, do
   }
 }
 
-TrackingResult read_tracking_output(const std::string& dir, double fps) {
+TrackingResult read_tracking_output(const std::string& dir, double fps, const std::vector<std::string>& links) {
   if (!fs::is_directory(dir)) throw FileError(dir + ": tracking output folder not found");
   TrackingResult r;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (e.path().extension() != ".txt") continue;
-    r.poses[e.path().stem().string()] = read_tum(e.path().string(), fps);
+  if (!links.empty()) {
+    for (const std::string& name : links) {
+      const fs::path p = fs::path(dir) / (name + ".txt");
+      if (fs::exists(p)) r.poses[name] = read_tum(p.string(), fps);
+    }
+  } else {
+    for (const auto& e : fs::directory_iterator(dir)) {
+      if (e.path().extension() != ".txt") continue;
+      r.poses[e.path().stem().string()] = read_tum(e.path().string(), fps);
+    }
   }
   const fs::path sp = fs::path(dir) / "status.csv";
   if (fs::exists(sp)) {

@@ -116,6 +116,51 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   }
 }
 
+bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                       std::vector<Pose>& poses) {
+  const int n = arm_.num_links();
+  const Pose T_cam_world = T_world_cam.inverse();
+  const Camera& cam = engine_.camera();
+  std::vector<std::vector<Pose>> hyps(n);
+  std::vector<double> current(n, config_.engine.inlier_px);
+  std::vector<bool> candidate(n, false);
+  bool any = false;
+  for (int l = 0; l < n; ++l) {
+    const Pose T = T_cam_world * poses[l];
+    hyps[l] = {T};
+    const auto tmpl = engine_.make_template(l, T);
+    int inside = 0;
+    for (const auto& s : tmpl)
+      inside += s.px.x() >= -0.5f && s.px.y() >= -0.5f && s.px.x() < cam.width() - 0.5f && s.px.y() < cam.height() - 0.5f;
+    if (tmpl.empty() || inside < config_.min_in_image * static_cast<double>(tmpl.size())) continue;
+    int inl = 0, cnt = 0;
+    score_samples(tmpl, edges.distance, config_.engine.inlier_px, current[l], inl, cnt);
+    if (current[l] <= config_.redetect_score_px && inl >= config_.min_inlier_ratio * cnt) continue;
+    candidate[l] = any = true;
+    hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
+  }
+  if (!any) return false;
+  ScoreResult r = engine_.score(edges.distance, hyps, occ);
+  bool moved = false;
+  for (int l : arm_.order()) {
+    if (!candidate[l] || r.best[l] < 0) continue;
+    const size_t k = static_cast<size_t>(l) * r.num_hypotheses + r.best[l];
+    if (r.score[k] > current[l] - config_.redetect_margin_px ||
+        r.inliers[k] < config_.min_inlier_ratio * r.samples[k])
+      continue;
+    // Swing the link, and everything hanging from it, by the same rotation.
+    const Eigen::Matrix3d D = (T_world_cam * hyps[l][r.best[l]]).linear() * poses[l].linear().transpose();
+    for (int d = 0; d < n; ++d) {
+      int a = d;
+      while (a >= 0 && a != l) a = arm_.parent_link(a);
+      if (a == l) poses[d].linear() = D * poses[d].linear();
+    }
+    poses = close_chain(arm_, poses);
+    moved = true;
+  }
+  return moved;
+}
+
 TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   const auto t0 = Clock::now();
   const int n = arm_.num_links();
@@ -183,6 +228,9 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
                                           config_.engine.occlusion_margin_m);
       if (fit2.image_score < fit.image_score) start = still;
     }
+    if (config_.redetect && redetect(edges, T_world_cam, occ_ptr, start))
+      align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain, occ_ptr,
+                  config_.engine.occlusion_margin_m);
     // A link stays tracked when it also sits well at the fitted pose.
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;

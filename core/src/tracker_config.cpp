@@ -151,6 +151,10 @@ Fields config_fields(TrackerConfig& c) {
       .add("alignment", c.alignment)
       .add("start_from_grid", c.start_from_grid)
       .add("two_starts", c.two_starts)
+      .add("redetect", c.redetect)
+      .nest("redetect_grid", grid_fields(c.redetect_grid))
+      .add("redetect_score_px", c.redetect_score_px)
+      .add("redetect_margin_px", c.redetect_margin_px)
       .nest("chain", std::move(chain))
       .nest("align", std::move(align))
       .nest("refine", std::move(refine))
@@ -164,7 +168,8 @@ Fields config_fields(TrackerConfig& c) {
 void validate(const TrackerConfig& c, const std::string& where) {
   if (c.motion_model != "velocity" && c.motion_model != "constant")
     throw FormatError(where + ".motion_model: expected \"velocity\" or \"constant\", found \"" + c.motion_model + "\"");
-  if (c.grid.A < 0 || c.grid.B < 0 || c.recovery_grid.A < 0 || c.recovery_grid.B < 0)
+  if (c.grid.A < 0 || c.grid.B < 0 || c.recovery_grid.A < 0 || c.recovery_grid.B < 0 || c.redetect_grid.A < 0 ||
+      c.redetect_grid.B < 0)
     throw FormatError(where + ".grid: A and B must be >= 0");
   if (c.alignment != "chain" && c.alignment != "links" && c.alignment != "none")
     throw FormatError(where + ".alignment: expected \"chain\", \"links\" or \"none\", found \"" + c.alignment + "\"");

@@ -73,8 +73,8 @@ void bind_sequence(py::module_& m) {
     write_tum(path, frames, p, fps, comment);
   }, py::arg("path"), py::arg("frames"), py::arg("poses"), py::arg("fps"), py::arg("comment") = "");
 
-  m.def("read_tracking_output", [](const std::string& dir, double fps) {
-    TrackingResult r = read_tracking_output(dir, fps);
+  m.def("read_tracking_output", [](const std::string& dir, double fps, const std::vector<std::string>& links) {
+    TrackingResult r = read_tracking_output(dir, fps, links);
     py::dict poses;
     for (const auto& [link, m2] : r.poses) {
       py::dict d;
@@ -88,8 +88,9 @@ void bind_sequence(py::module_& m) {
     out["poses"] = poses;
     out["status"] = status;
     return out;
-  }, py::arg("dir"), py::arg("fps"),
-     "Tracking output folder -> {'poses': {link: {frame: 4x4}}, 'status': [(frame, link, state, score, inliers)]}");
+  }, py::arg("dir"), py::arg("fps"), py::arg("links") = std::vector<std::string>{},
+     "Tracking output folder -> {'poses': {link: {frame: 4x4}}, 'status': [(frame, link, state, score, inliers)]}; "
+     "links: read only these links' files (default: every .txt).");
 }
 
 }  // namespace linktrack::py_bind

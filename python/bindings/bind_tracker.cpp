@@ -18,6 +18,7 @@ cv::Mat image_from_numpy(const py::handle& obj, const char* what) {
                                     const_cast<uint8_t*>(a.data())).clone();
   if (a.ndim() != 3 || a.shape(2) != 3)
     throw FormatError(std::string(what) + ": image: expected shape (H, W, 3) or (H, W), got " + shape_of(a));
+  if (a.size() == 0) return cv::Mat();  // an empty frame: the tracker reports it
   cv::Mat rgb(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_8UC3, const_cast<uint8_t*>(a.data()));
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);

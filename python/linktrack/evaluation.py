@@ -71,7 +71,7 @@ def read_prediction(pred_dir: str, seq) -> tuple[dict, dict]:
     if not os.path.isdir(pred_dir):
         raise FileNotFoundError(f"{pred_dir}: tracking output folder not found")
     names = seq.arm.link_names
-    raw = _core.read_tracking_output(pred_dir, seq.fps)
+    raw = _core.read_tracking_output(pred_dir, seq.fps, list(names))
     if not any(n in raw["poses"] for n in names):
         raise ValueError(f"{pred_dir}: no trajectory for any link of the arm "
                          f"(expected {names[0]}.txt ... {names[-1]}.txt)")

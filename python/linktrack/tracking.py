@@ -223,6 +223,8 @@ def run_cli(args) -> int:
         cfg["device"] = args.device
         config = json.dumps(cfg)
     src = args.source
+    if not (os.path.exists(src) or src.isdigit()):
+        raise FileNotFoundError(f"{src}: not found (expected a sequence folder, a video file or a camera index)")
     if os.path.isdir(src) or src.endswith("sequence.json"):
         frames = None
         if args.frames:

@@ -231,8 +231,9 @@ TEST(TrackerStep, SampleFirstFramesKeepTheBaseLinkOnTheTruth) {
     ASSERT_EQ(static_cast<int>(s.states.size()), n);
     ASSERT_EQ(static_cast<int>(s.scores.size()), n);
     ASSERT_EQ(static_cast<int>(s.inliers.size()), n);
-    // Measured at 5b66014 (default configuration): link0 within 0.8 mm and 0.8 deg of the
-    // truth over these frames; links 0-3 within 1.1 mm, the free end off by up to 55 mm.
+    // Measured (default configuration) at 5b66014 / 0194c6d: link0 within 0.8 / 0.5 mm and
+    // 0.8 / 0.7 deg of the truth over these frames; links 0-3 within 1.1 / 0.9 mm, the free end off
+    // by up to 55 / 27 mm.
     EXPECT_EQ(s.states[0], LinkState::Tracked);
     EXPECT_LT(1000 * translation_distance(s.poses[0], seq->ground_truth()[0][f]), 3.0);
     EXPECT_LT(rotation_angle(s.poses[0], seq->ground_truth()[0][f]) * 180.0 / M_PI, 3.0);

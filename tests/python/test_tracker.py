@@ -273,7 +273,7 @@ def test_arm_vanishes_and_comes_back(plain_pair):
 @pytest.mark.xfail(strict=True, reason=(
     "tracker bug: the arm comes back 70-330 mm from where it vanished; on the first frame back the ordinary "
     "grid around the stale prediction already passes max_score_px / min_inlier_ratio, so the recovery "
-    "search never runs on the returned arm (recovered False) and links 2-3 stay 62-84 mm off while "
+    "search never runs on the returned arm (recovered False) and links 2-3 stay 60-100 mm off while "
     "'tracked'. With alignment 'chain' and start_from_grid false (the defaults) the grid's and the recovery "
     "grid's poses are not used at all (tracker.cpp step(): the chain fit starts from `predicted`)"))
 def test_arm_vanishes_and_comes_back_elsewhere(fast_pair):
@@ -285,7 +285,7 @@ def test_arm_vanishes_and_comes_back_elsewhere(fast_pair):
     "tracker bug: over a textured background (photo walls, gravel) the arm's templates score 0.6-3.6 px "
     "with 75-160 inliers on clutter alone, within max_score_px / min_inlier_ratio, so every link stays "
     "'tracked' while the arm is gone (tracker.cpp match(): the acceptance test has no clutter baseline) "
-    "and, the arm back, the links stay on the clutter (16-96 mm off, still 'tracked'): recovery never starts"))
+    "and, the arm back, the links stay on the clutter (15-95 mm off, still 'tracked'): recovery never starts"))
 def test_arm_vanishes_over_a_textured_background(textured_pair):
     run = _vanish_run(textured_pair, {"lost_after_s": 0.2})
     _check_vanish_and_recovery(run)
@@ -323,13 +323,7 @@ def test_black_frames_keep_the_state_and_tracking_resumes(plain_pair):
 DETERMINISTIC = {"refine": {"time_budget_ms": 0}}  # no wall-clock budget: the same input, the same poses
 
 
-EMPTY_COLOUR_BUG = pytest.mark.xfail(strict=True, raises=RuntimeError, reason=(
-    "bindings bug: bind_tracker.cpp image_from_numpy calls cv::cvtColor on an empty (0, W, 3) / (H, 0, 3) "
-    "array, whose OpenCV assertion escapes as RuntimeError instead of the step's frame_ok False "
-    "(an empty grey (0, 0) array works)"))
-
-
-@pytest.mark.parametrize("kind", ["black", "empty grey", pytest.param("empty colour", marks=EMPTY_COLOUR_BUG),
+@pytest.mark.parametrize("kind", ["black", "empty grey", "empty colour",
                                   "constant grey", "wrong size"])
 def test_bad_frame_does_not_corrupt_the_state(small_seq, kind):
     seq = linktrack.Sequence.open(small_seq)
@@ -488,10 +482,6 @@ def test_cli_track_sequence(small_seq, tmp_path):
     assert r["overall"]["all"]["missing"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "sequence.cpp read_tracking_output parses every *.txt of the folder as a TUM file: an unrelated "
-    "notes.txt in OUT makes the accuracy step of 'linktrack track' (and 'linktrack eval') exit 2 after the "
-    "outputs are written"))
 def test_cli_track_leaves_an_unrelated_txt_file_alone(small_seq, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -557,10 +547,6 @@ def test_cli_track_missing_folder_fails_cleanly(tmp_path):
     assert len(p.stderr.strip().splitlines()) == 1, p.stderr
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "tracking.py run_cli: a SOURCE that is neither a folder nor a sequence.json is taken for a video, so "
-    "a mistyped sequence folder gets 'a video or camera needs --arm, --calibration and --initial-poses' "
-    "instead of a message that names the missing path"))
 def test_cli_track_missing_folder_is_named(tmp_path):
     missing = str(tmp_path / "nowhere")
     p = run_cli("track", missing, "--out", str(tmp_path / "out"), "--quiet")

@@ -46,8 +46,8 @@ struct ChainAlignResult {
   double cost_before = 0, cost_after = 0;  // robust image cost (px^2, summed) plus prior
   std::vector<bool> used;                  // links whose samples pulled
   // At the result: the mean truncated distance (px) of each used link's
-  // samples, and their sum: how well the fit sits on the image, comparable
-  // between fits from different starts.
+  // samples (inlier_px for the others), and their sum over all links: how
+  // well the fit sits on the image, comparable between fits from different starts.
   std::vector<double> link_scores;
   double image_score = 0;
 };

@@ -92,6 +92,8 @@ struct TrackingResult {
   std::map<std::string, std::map<int, Pose>> poses;  // link -> frame -> pose
   std::vector<StatusRow> status;
 };
-TrackingResult read_tracking_output(const std::string& dir, double fps);
+// links: read only these links' files (other .txt files in the folder, such
+// as a user's notes, are not trajectories); empty: every .txt file.
+TrackingResult read_tracking_output(const std::string& dir, double fps, const std::vector<std::string>& links = {});
 
 }  // namespace linktrack

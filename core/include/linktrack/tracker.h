@@ -87,6 +87,14 @@ struct TrackerConfig {
   // After the grid search: "chain" fits all links through the kinematic chain
   // (joint rotations), "links" aligns each tracked link on its own, "none" keeps the grid's poses.
   std::string alignment = "chain";
+  // Re-detection: a link in view that sits badly after the chain fit (score
+  // above redetect_score_px, or too few inliers) is searched again on a wide
+  // swing grid about its proximal joint; a clearly better template moves it
+  // and everything hanging from it, and the chain is fitted once more.
+  bool redetect = true;
+  ViewpointGrid redetect_grid{8, 8, 3.0, Pivot::Proximal};
+  double redetect_score_px = 3.0;
+  double redetect_margin_px = 0.5;
   bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
   bool start_from_grid = false;   // the chain fit starts from the grid's best rotations of tracked links (else the prediction)
   ChainAlignParams chain;
@@ -154,6 +162,10 @@ class Tracker {
   void match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
              const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
              std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out, const OcclusionImage* occ);
+
+  // Re-detection (see TrackerConfig::redetect); true when a link was moved.
+  bool redetect(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                std::vector<Pose>& poses);
 
   Arm arm_;
   Camera camera_;
