@@ -1,8 +1,9 @@
 #version 450
-// Passes 2 and 3 of template scoring (method steps 9, 10 and 12) for one
-// link: one invocation per hypothesis, one dispatch per link with its tables
-// bound at dynamic offsets, after engine_classify.comp marked the contour
-// segments of every hypothesis.
+// Passes 2 and 3 of template scoring (method steps 9, 10 and 12): one
+// invocation per hypothesis, one dispatch for all links (workgroup y: the
+// link), after engine_classify.comp marked the contour segments of every
+// hypothesis. The links' tables are texel buffers: lanes read different
+// entries here, and texelFetch is a gather.
 //
 // Shaped for SIMD devices that run both sides of every branch (lavapipe):
 // work is skipped only by loops that end early, so each pass loops over just
@@ -24,9 +25,9 @@
 layout(local_size_x_id = 1) in;
 layout(constant_id = 0) const bool OCCLUSION = false;
 
-layout(std140, binding = 0) uniform Vertices { vec4 verts[MAX_VERTICES + 1u]; };
-layout(std140, binding = 1) uniform Segments { uvec4 segs4[MAX_SEGMENTS / 4u]; };
-layout(std140, binding = 2) uniform Adjacency { uvec4 adj8[MAX_ADJACENCY / 8u]; };
+layout(binding = 0) uniform samplerBuffer vert_tex;   // per vertex: position, first adjacency entry (bits)
+layout(binding = 1) uniform usamplerBuffer seg_tex;   // per segment: v0 | v1 << 16
+layout(binding = 2) uniform usamplerBuffer adj_tex;   // adjacency lists: segments at each vertex
 layout(std430, binding = 3) readonly buffer Links { LinkInfo links[]; };
 layout(binding = 4) uniform samplerBuffer poses;  // 4 texels per hypothesis: R rows | t, then the camera centre
 layout(binding = 5) uniform samplerBuffer dist_tex;
@@ -38,6 +39,8 @@ layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short bits, then u
 
 layout(push_constant) uniform Push { ScorePush pc; };
 
+LinkInfo li;   // this invocation's link
+uint link_id;
 uint n_samples = 0u, n_inliers = 0u;
 float dist_sum = 0.0;
 float r[9];
@@ -50,7 +53,7 @@ void emit(float u, float v, float z) {
   int idx = y * pc.width + x;
   if (OCCLUSION) {
     int lab = texelFetch(occ_label_tex, idx).x;
-    if (lab >= 0 && lab != int(pc.link) && texelFetch(occ_depth_tex, idx).x < z - pc.occlusion_margin) return;
+    if (lab >= 0 && lab != int(link_id) && texelFetch(occ_depth_tex, idx).x < z - pc.occlusion_margin) return;
   }
   n_samples += 1u;
   float d = texelFetch(dist_tex, idx).x;
@@ -71,19 +74,15 @@ vec4 project_point(vec3 p) {
   return vec4(u, v, z, 1.0);
 }
 
-// v0 | v1 << 16 of segment i.
-uint segment(uint i) {
-  uvec4 q = segs4[i >> 2];
-  return (i & 2u) != 0u ? ((i & 1u) != 0u ? q.w : q.z) : ((i & 1u) != 0u ? q.y : q.x);
-}
-uint adjacency(uint k) {
-  uvec4 q = adj8[k >> 3];
-  uint w = (k & 4u) != 0u ? ((k & 2u) != 0u ? q.w : q.z) : ((k & 2u) != 0u ? q.y : q.x);
-  return (k & 1u) != 0u ? (w >> 16) : (w & 0xffffu);
-}
+// The link's tables (indices local to the link).
+uint segment(uint i) { return texelFetch(seg_tex, int(li.seg_base + i)).x; }
+uint adjacency(uint k) { return texelFetch(adj_tex, int(li.adj_base + k)).x; }
+vec4 vertex(uint v) { return texelFetch(vert_tex, int(li.vert_base + v)); }
 
 void main() {
-  LinkInfo li = links[pc.link];
+  link_id = gl_WorkGroupID.y;
+  li = links[link_id];
+  if (gl_WorkGroupID.x * gl_WorkGroupSize.x >= li.hyp_count) return;  // past this link's hypotheses
   // Lanes past the link's last hypothesis run the last one and write nothing.
   uint h = gl_GlobalInvocationID.x;
   bool live = h < li.hyp_count;
@@ -98,7 +97,7 @@ void main() {
   float s = pc.spacing_px;
   // Scratch slots: one per hypothesis, then a workgroup's worth per link for the idle
   // lanes of its last workgroup (they redo the last hypothesis).
-  uint slot = live ? g : pc.total_hyps + pc.link * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
+  uint slot = live ? g : pc.total_hyps + link_id * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
   uint short_base = slot * 2u * pc.words;
   uint used_base = short_base + pc.words;
   uint contour_base = g * pc.words;
@@ -111,8 +110,8 @@ void main() {
       uint k = uint(findLSB(bits));
       bits &= bits - 1u;
       uint sv = segment(w * 32u + k);
-      vec4 a = project_point(verts[sv & 0xffffu].xyz);
-      vec4 b = project_point(verts[sv >> 16].xyz);
+      vec4 a = project_point(vertex(sv & 0xffffu).xyz);
+      vec4 b = project_point(vertex(sv >> 16).xyz);
       precise float du = b.x - a.x;
       precise float dv = b.y - a.y;
       precise float len = sqrt(du * du + dv * dv);
@@ -148,8 +147,8 @@ void main() {
         uint sv0 = sv & 0xffffu, sv1 = sv >> 16;
         bool forward = sv0 == entry;
         uint exit_v = forward ? sv1 : sv0;
-        vec4 a = project_point(verts[forward ? sv0 : sv1].xyz);
-        vec4 b = project_point(verts[forward ? sv1 : sv0].xyz);
+        vec4 a = project_point(vertex(forward ? sv0 : sv1).xyz);
+        vec4 b = project_point(vertex(forward ? sv1 : sv0).xyz);
         precise float du = b.x - a.x;
         precise float dv = b.y - a.y;
         precise float len = sqrt(du * du + dv * dv);
@@ -167,8 +166,8 @@ void main() {
         }
         // Next: the lowest-index unused short contour segment at the exit vertex.
         uint next = li.seg_count;
-        uint k1 = floatBitsToUint(verts[exit_v + 1u].w);
-        for (uint k = floatBitsToUint(verts[exit_v].w); k < k1; ++k) {
+        uint k1 = floatBitsToUint(vertex(exit_v + 1u).w);
+        for (uint k = floatBitsToUint(vertex(exit_v).w); k < k1; ++k) {
           uint j = adjacency(k);
           uint avail_j = imageLoad(scratch, int(short_base + (j >> 5))).x &
                          ~imageLoad(scratch, int(used_base + (j >> 5))).x;
@@ -190,5 +189,5 @@ void main() {
   res.sum = dist_sum;
   res.score = n_samples == 0u ? pc.inlier_px
                               : (dist_sum + pc.inlier_px * float(n_samples - n_inliers)) / float(n_samples);
-  results[pc.link * pc.stride + h] = res;
+  results[link_id * pc.stride + h] = res;
 }

@@ -66,6 +66,17 @@ def _machine_line(m: dict) -> str:
             f"{m['load'][2]:.2f} (1/5/15 min; figures are noisy under load)")
 
 
+def find_shared_sample() -> str | None:
+    """The shared sample sequence (../shared/data/sample-snake8 beside the checkout), or None."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    for base in (os.getcwd(), here):
+        for up in range(5):
+            cand = os.path.join(base, *([".."] * up), "..", "shared", "data", "sample-snake8")
+            if os.path.isfile(os.path.join(cand, "sequence.json")):
+                return os.path.normpath(cand)
+    return None
+
+
 @contextlib.contextmanager
 def sequence_source(path: str | None, frames: int):
     """Yields (sequence path, description): `path`, else the shared sample, else a synthetic
@@ -73,8 +84,7 @@ def sequence_source(path: str | None, frames: int):
     if path:
         yield os.fspath(path), "given"
         return
-    from .demo import _find_sample
-    sample = _find_sample()
+    sample = find_shared_sample()
     if sample is not None:
         yield sample, "the shared sample"
         return

@@ -4,12 +4,8 @@
 #define ENGINE_LAYOUT_GLSL
 
 // Segments classified per dispatch of engine_classify.comp.
-#define CHUNK 128u
+#define CHUNK 256u
 
-// A link's tables live in uniform buffers (64 KiB windows).
-#define MAX_VERTICES 4095u   // vec4 (position, first adjacency entry) each, plus one end marker
-#define MAX_SEGMENTS 16384u  // v0 | v1 << 16 each, four per uvec4
-#define MAX_ADJACENCY 32768u // uint16 segment indices, eight per uvec4
 
 #define SEG_CREASE 1u        // a contour whenever a face is front-facing
 
@@ -17,8 +13,9 @@ struct TemplateResult {  // 16 bytes
   uint samples; uint inliers; float sum; float score;
 };
 
-struct LinkInfo {  // 16 bytes
+struct LinkInfo {  // 32 bytes
   uint seg_count; uint hyp_begin; uint hyp_count; uint words;
+  uint vert_base; uint seg_base; uint adj_base; uint pad;  // the link's first entries in the shared tables
 };
 
 struct ClassifyPush {  // 32 bytes

@@ -49,8 +49,8 @@ def test_bench_track_on_the_sample(sample_dir, capsys):
 
 
 def test_bench_engine_without_the_sample_generates_an_arm(monkeypatch, capsys):
-    from linktrack import demo
-    monkeypatch.setattr(demo, "_find_sample", lambda: None)
+    from linktrack import bench
+    monkeypatch.setattr(bench, "find_shared_sample", lambda: None)
     rc, out, err = run(["engine", "--A", "1", "--B", "0", "--runs", "1", "--warmup", "0", "--threads", "1"], capsys)
     assert rc == 0, err
     assert "generated (no shared sample)" in out and "make_snake_arm" in out

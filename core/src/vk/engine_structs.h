@@ -5,15 +5,16 @@
 
 namespace linktrack::vk {
 
-constexpr uint32_t kChunk = 128;  // segments per engine_classify dispatch
-constexpr uint32_t kMaxVertices = 4095, kMaxSegments = 16384, kMaxAdjacency = 32768;
+constexpr uint32_t kChunk = 256;  // segments per engine_classify dispatch
+constexpr uint32_t kMaxSegments = 65535;  // vertex indices and segment indices are 16-bit
 constexpr uint32_t kSegCrease = 1u;
-constexpr uint32_t kUniformWindow = 65536;  // bytes each table's binding shows
+constexpr uint32_t kUniformWindow = 65536;  // bytes a uniform-buffer binding may show
 
 struct LinkInfoGpu {
   uint32_t seg_count, hyp_begin, hyp_count, words;
+  uint32_t vert_base, seg_base, adj_base, pad;
 };
-static_assert(sizeof(LinkInfoGpu) == 16, "LinkInfo must match GLSL");
+static_assert(sizeof(LinkInfoGpu) == 32, "LinkInfo must match GLSL");
 
 struct TemplateResultGpu {
   uint32_t samples, inliers;

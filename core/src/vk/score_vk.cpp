@@ -1,10 +1,10 @@
 // The device path of the template engine.
 //
-// At construction each link's tables are packed into one buffer (each at an
-// aligned offset, read through dynamic uniform-buffer bindings): the
-// classification table (both face planes and a flag per segment, padded to
-// whole chunks), the vertices with their adjacency offsets, the segments'
-// vertex pairs and the adjacency lists. Per call the hypotheses (with their
+// At construction each link's classification table (both face planes and a
+// flag per segment, padded to whole chunks) is packed into one buffer read
+// through a dynamic uniform-buffer binding, chunk by chunk; the vertices with
+// their adjacency offsets, the segments' vertex pairs and the adjacency lists
+// of all links go into three texel buffers. Per call the hypotheses (with their
 // camera centres) and the distance image (and optionally the occlusion
 // image) are uploaded; engine_classify runs once per chunk of segments,
 // engine_score once per link, engine_best once — one submission — and the
@@ -38,7 +38,8 @@ constexpr size_t kChunkBytes = vk::kChunk * 3 * 16;  // a chunk of the classific
 static_assert(kChunkBytes % kAlign == 0, "chunks must start at aligned offsets");
 
 struct LinkTables {
-  uint32_t classify, vertices, segments, adjacency;  // byte offsets in the packed buffer
+  uint32_t classify;                 // byte offset of the classification table
+  uint32_t vert_base, seg_base, adj_base;  // first entries in the texel buffers
   uint32_t seg_count, words;
 };
 
@@ -57,13 +58,14 @@ class VulkanBackend : public ScoringBackend {
       std::memcpy(packed.data() + off, data, bytes);
       return static_cast<uint32_t>(off);
     };
+    std::vector<float> verts;
+    std::vector<uint32_t> segs, adj;
     for (size_t l = 0; l < tables.size(); ++l) {
       const ContourTable& t = tables[l];
-      if (t.vertices.size() > vk::kMaxVertices || t.segments.size() > vk::kMaxSegments ||
-          t.vertex_segments.size() > vk::kMaxAdjacency)
+      if (t.vertices.size() >= 65535 || t.segments.size() > vk::kMaxSegments)
         throw DeviceError("link " + std::to_string(l) + ": the mesh has " + std::to_string(t.vertices.size()) +
                           " vertices and " + std::to_string(t.segments.size()) +
-                          " edges; the device path takes up to 4095 vertices and 16384 edges per link "
+                          " edges; the device path takes up to 65534 vertices and 65535 edges per link "
                           "(decimate the mesh, or use device='cpu')");
       LinkTables o{};
       o.seg_count = static_cast<uint32_t>(t.segments.size());
@@ -81,22 +83,28 @@ class VulkanBackend : public ScoringBackend {
         std::memcpy(&c[8], &flags, 4);
       }
       o.classify = append(cls.data(), cls.size() * sizeof(float));
-      std::vector<float> verts;
+      o.vert_base = static_cast<uint32_t>(verts.size() / 4);
       for (size_t v = 0; v <= t.vertices.size(); ++v) {
         const Eigen::Vector3f p = v < t.vertices.size() ? t.vertices[v] : Eigen::Vector3f::Zero();
         float adj_bits;
         std::memcpy(&adj_bits, &t.vertex_offsets[v], 4);
         verts.insert(verts.end(), {p.x(), p.y(), p.z(), adj_bits});
       }
-      o.vertices = append(verts.data(), verts.size() * sizeof(float));
-      std::vector<uint32_t> segs;
+      o.seg_base = static_cast<uint32_t>(segs.size());
       for (const PackedSegment& s : t.segments) segs.push_back(s.v0 | ((s.v1 & kVertexMask) << 16));
-      o.segments = append(segs.data(), segs.size() * sizeof(uint32_t));
-      std::vector<uint16_t> adj(t.vertex_segments.begin(), t.vertex_segments.end());
-      o.adjacency = append(adj.data(), adj.size() * sizeof(uint16_t));
+      o.adj_base = static_cast<uint32_t>(adj.size());
+      adj.insert(adj.end(), t.vertex_segments.begin(), t.vertex_segments.end());
       links_tables_.push_back(o);
       max_words_ = std::max(max_words_, o.words);
     }
+    auto texel_table = [&](vk::Buffer& buffer, vk::BufferView& view, const void* data, size_t bytes, VkFormat f) {
+      buffer = vk::Buffer(ctx_, bytes);
+      buffer.copy_from_cpu(data, bytes);
+      view = vk::BufferView(ctx_, buffer, f);
+    };
+    texel_table(verts_, verts_view_, verts.data(), verts.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
+    texel_table(segs_, segs_view_, segs.data(), segs.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
+    texel_table(adj_, adj_view_, adj.data(), adj.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
     // The bit sets' stride: whole chunks, since engine_classify writes all words of its last chunk.
     max_words_ = (max_words_ + vk::kChunk / 32 - 1) / (vk::kChunk / 32) * (vk::kChunk / 32);
     packed.resize(packed.size() + vk::kUniformWindow);  // every window stays inside the buffer
@@ -109,10 +117,10 @@ class VulkanBackend : public ScoringBackend {
     classify_ = vk::ComputePipeline(ctx_, kEngineClassifySpv, sizeof kEngineClassifySpv,
                                     {B::UniformBufferDynamic, B::UniformTexelBuffer, B::StorageTexelBuffer},
                                     sizeof(vk::ClassifyPushGpu), "engine_classify", {{1, wg_}});
-    const std::vector<B> score_bindings = {B::UniformBufferDynamic, B::UniformBufferDynamic, B::UniformBufferDynamic,
-                                           B::StorageBuffer,        B::UniformTexelBuffer,  B::UniformTexelBuffer,
-                                           B::UniformTexelBuffer,   B::UniformTexelBuffer,  B::StorageBuffer,
-                                           B::StorageTexelBuffer,   B::StorageTexelBuffer};
+    const std::vector<B> score_bindings = {B::UniformTexelBuffer, B::UniformTexelBuffer, B::UniformTexelBuffer,
+                                           B::StorageBuffer,      B::UniformTexelBuffer, B::UniformTexelBuffer,
+                                           B::UniformTexelBuffer, B::UniformTexelBuffer, B::StorageBuffer,
+                                           B::StorageTexelBuffer, B::StorageTexelBuffer};
     for (uint32_t occ = 0; occ < 2; ++occ)
       score_[occ] = vk::ComputePipeline(ctx_, kEngineScoreSpv, sizeof kEngineScoreSpv, score_bindings,
                                         sizeof(vk::ScorePushGpu), occ ? "engine_score (occlusion)" : "engine_score",
@@ -120,8 +128,11 @@ class VulkanBackend : public ScoringBackend {
     best_ = vk::ComputePipeline(ctx_, kEngineBestSpv, sizeof kEngineBestSpv, 3, sizeof(vk::ScorePushGpu),
                                 "engine_best");
     classify_.bind(0, tables_, kChunkBytes);
-    for (auto& p : score_)
-      for (uint32_t b = 0; b < 3; ++b) p.bind(b, tables_, vk::kUniformWindow);
+    for (auto& p : score_) {
+      p.bind(0, verts_view_);
+      p.bind(1, segs_view_);
+      p.bind(2, adj_view_);
+    }
     dummy_ = vk::Buffer(ctx_, 16);
     dummy_view_f_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SFLOAT);
     dummy_view_i_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SINT);
@@ -144,7 +155,9 @@ class VulkanBackend : public ScoringBackend {
     std::vector<float> poses;
     uint32_t n_hyp = 0;
     for (uint32_t l = 0; l < n_links; ++l) {
-      info[l] = {links_tables_[l].seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), links_tables_[l].words};
+      const LinkTables& o = links_tables_[l];
+      info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words, o.vert_base, o.seg_base,
+                 o.adj_base, 0};
       n_hyp += static_cast<uint32_t>(hyps[l].size());
       for (const PoseF& T : hyps[l]) {
         const std::array<float, 3> c = camera_centre(T);
@@ -217,12 +230,7 @@ class VulkanBackend : public ScoringBackend {
       }
     }
     cmd_.barrier();
-    for (uint32_t l = 0; l < n_links; ++l) {
-      const LinkTables& o = links_tables_[l];
-      pc.link = l;
-      cmd_.dispatch(score, (info[l].hyp_count + wg_ - 1) / wg_, 1, 1, &pc, sizeof pc,
-                    {o.vertices, o.segments, o.adjacency});
-    }
+    cmd_.dispatch(score, (stride + wg_ - 1) / wg_, n_links, 1, &pc, sizeof pc);
     cmd_.barrier();
     cmd_.dispatch(best_, n_links, 1, 1, &pc, sizeof pc);
     cmd_.submit_and_wait();
@@ -260,7 +268,8 @@ class VulkanBackend : public ScoringBackend {
   std::vector<LinkTables> links_tables_;
   uint32_t max_words_ = 1;
   uint32_t wg_ = 8;  // workgroup size of engine_classify and engine_score
-  vk::Buffer tables_;
+  vk::Buffer tables_, verts_, segs_, adj_;
+  vk::BufferView verts_view_, segs_view_, adj_view_;
   vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, contour_bits_, scratch_, dummy_;
   vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, contour_bits_view_, scratch_view_;
   vk::BufferView dummy_view_f_, dummy_view_i_;
