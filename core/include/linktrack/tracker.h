@@ -64,7 +64,7 @@ struct TrackerConfig {
   std::string device;  // "" = default Vulkan device, a device name, or "cpu"
   EdgeParams edges;
   EngineParams engine;
-  ViewpointGrid grid{4, 4, 1.5, Pivot::MeshCentre};           // the per-frame search
+  ViewpointGrid grid{3, 3, 2.0, Pivot::MeshCentre};           // the per-frame search
   ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
   // Prediction: "velocity" extrapolates each link's last motion (damped),
   // "constant" keeps its last world pose.
