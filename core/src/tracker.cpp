@@ -132,10 +132,15 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     int inside = 0;
     for (const auto& s : tmpl)
       inside += s.px.x() >= -0.5f && s.px.y() >= -0.5f && s.px.x() < cam.width() - 0.5f && s.px.y() < cam.height() - 0.5f;
-    if (tmpl.empty() || inside < config_.min_in_image * static_cast<double>(tmpl.size())) continue;
     int inl = 0, cnt = 0;
     score_samples(tmpl, edges.distance, config_.engine.inlier_px, current[l], inl, cnt);
-    if (current[l] <= config_.redetect_score_px && inl >= config_.min_inlier_ratio * cnt) continue;
+    // Candidates: a link in view that sits badly, and a link coming back
+    // (untracked so far, its parent in hand) whose pose was only guessed.
+    const int parent = arm_.parent_link(l);
+    const bool returning = untracked_s_[l] > 0 && inside > 0 && (parent < 0 || untracked_s_[parent] == 0);
+    const bool in_view = !tmpl.empty() && inside >= config_.min_in_image * static_cast<double>(tmpl.size());
+    const bool bad = current[l] > config_.redetect_score_px || inl < config_.min_inlier_ratio * cnt;
+    if (!(returning || (in_view && bad))) continue;
     candidate[l] = any = true;
     hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
   }
@@ -148,6 +153,7 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     if (r.score[k] > current[l] - config_.redetect_margin_px ||
         r.inliers[k] < config_.min_inlier_ratio * r.samples[k])
       continue;
+
     // Swing the link, and everything hanging from it, by the same rotation.
     const Eigen::Matrix3d D = (T_world_cam * hyps[l][r.best[l]]).linear() * poses[l].linear().transpose();
     for (int d = 0; d < n; ++d) {
