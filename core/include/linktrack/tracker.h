@@ -92,7 +92,7 @@ struct TrackerConfig {
   // swing grid about its proximal joint; a clearly better template moves it
   // and everything hanging from it, and the chain is fitted once more.
   bool redetect = true;
-  ViewpointGrid redetect_grid{8, 8, 3.0, Pivot::Proximal};
+  ViewpointGrid redetect_grid{6, 6, 4.0, Pivot::Proximal};
   double redetect_score_px = 3.0;
   double redetect_margin_px = 0.5;
   bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
