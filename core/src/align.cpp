@@ -3,23 +3,12 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 
+#include "distance_lookup.h"
+
 namespace linktrack {
 
 namespace {
 
-// Bilinear distance and its gradient at (u, v); false outside the image.
-bool sample_distance(const cv::Mat& D, double u, double v, double& d, Eigen::Vector2d& grad) {
-  if (!(u >= 0 && v >= 0 && u <= D.cols - 1.001 && v <= D.rows - 1.001)) return false;
-  const int x = static_cast<int>(u), y = static_cast<int>(v);
-  const double fx = u - x, fy = v - y;
-  const float* r0 = D.ptr<float>(y);
-  const float* r1 = D.ptr<float>(y + 1);
-  const double a = r0[x], b = r0[x + 1], c = r1[x], e = r1[x + 1];
-  d = (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * c + fx * e);
-  grad.x() = (1 - fy) * (b - a) + fy * (e - c);
-  grad.y() = (1 - fx) * (c - a) + fx * (e - b);
-  return true;
-}
 
 double tukey_weight(double r, double c) {
   if (std::abs(r) >= c) return 0.0;
@@ -27,20 +16,6 @@ double tukey_weight(double r, double c) {
   return t * t;
 }
 
-// Mean truncated distance and inliers of a template at nearest pixels, as the engine scores.
-void score(const std::vector<ContourSample>& s, const cv::Mat& D, double L, double& mean, int& inliers, int& n) {
-  double sum = 0;
-  inliers = n = 0;
-  for (const auto& p : s) {
-    const int x = static_cast<int>(std::floor(p.px.x() + 0.5f)), y = static_cast<int>(std::floor(p.px.y() + 0.5f));
-    if (x < 0 || y < 0 || x >= D.cols || y >= D.rows) continue;
-    const double d = D.at<float>(y, x);
-    ++n;
-    if (d <= L) ++inliers, sum += d;
-    else sum += L;
-  }
-  mean = n ? sum / n : L;
-}
 
 }  // namespace
 
@@ -51,8 +26,9 @@ AlignResult align_link(const TemplateEngine& engine, int link, const cv::Mat& D,
   AlignResult res;
   res.T_cam_link = T0;
   std::vector<ContourSample> samples = engine.make_template(link, T0);
-  int n0 = 0;
-  score(samples, D, params.inlier_px, res.score_before, res.inliers, n0);
+  const ChamferScore before = truncated_chamfer(samples, D, params.inlier_px);
+  res.score_before = before.score;
+  res.inliers = before.inliers;
   // Scale for the prior: a rotation costs like the motion of a point at the link's radius.
   double radius = 0;
   for (const auto& s : samples) radius = std::max(radius, static_cast<double>(s.model.norm()));
@@ -74,7 +50,7 @@ AlignResult align_link(const TemplateEngine& engine, int link, const cv::Mat& D,
       const double u = fx * p.x() * iz + skew * p.y() * iz + cx, v = fy * p.y() * iz + cy;
       double d;
       Eigen::Vector2d grad;
-      if (!sample_distance(D, u, v, d, grad)) continue;
+      if (!detail::bilinear_distance(D, u, v, d, grad)) continue;
       const double w = tukey_weight(d, params.inlier_px);
       if (w <= 0) continue;
       // d(u,v)/dp for the pinhole model, then dp/d(w,v) = [-[p]x | I].
@@ -109,21 +85,17 @@ AlignResult align_link(const TemplateEngine& engine, int link, const cv::Mat& D,
     res.iterations = it + 1;
     if (step_mm < 1e-3) break;
   }
-  samples = engine.make_template(link, T);
-  int n = 0;
-  double after = 0;
-  int inl = 0;
-  score(samples, D, params.inlier_px, after, inl, n);
+  const ChamferScore after = truncated_chamfer(engine.make_template(link, T), D, params.inlier_px);
   // Keep the start when the image does not agree better (the prior cannot
   // stop every bad move of a nearly unobservable link).
-  if (after <= res.score_before) {
+  if (after.score <= res.score_before) {
     res.T_cam_link = T;
-    res.score_after = after;
-    res.inliers = inl;
-    res.samples = n;
+    res.score_after = after.score;
+    res.inliers = after.inliers;
+    res.samples = after.count;
   } else {
     res.score_after = res.score_before;
-    res.samples = n0;
+    res.samples = before.count;
   }
   return res;
 }

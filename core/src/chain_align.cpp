@@ -3,22 +3,12 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 
+#include "distance_lookup.h"
+
 namespace linktrack {
 
 namespace {
 
-bool sample_distance(const cv::Mat& D, double u, double v, double& d, Eigen::Vector2d& grad) {
-  if (!(u >= 0 && v >= 0 && u <= D.cols - 1.001 && v <= D.rows - 1.001)) return false;
-  const int x = static_cast<int>(u), y = static_cast<int>(v);
-  const double fx = u - x, fy = v - y;
-  const float* r0 = D.ptr<float>(y);
-  const float* r1 = D.ptr<float>(y + 1);
-  const double a = r0[x], b = r0[x + 1], c = r1[x], e = r1[x + 1];
-  d = (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * c + fx * e);
-  grad.x() = (1 - fy) * (b - a) + fy * (e - c);
-  grad.y() = (1 - fx) * (c - a) + fx * (e - b);
-  return true;
-}
 
 Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d S;
@@ -62,8 +52,7 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   auto recontour = [&]() {
     for (int l = 0; l < n; ++l) {
       auto s = engine.make_template(l, T_cam_world * T[l]);
-      int inside = 0;
-      for (const auto& q : s) inside += q.px.x() >= 0 && q.px.y() >= 0 && q.px.x() < cam.width() && q.px.y() < cam.height();
+      const int inside = samples_inside(s, cam.width(), cam.height());
       points[l].clear();
       normals[l].clear();
       res.used[l] = !s.empty() && inside >= params.min_in_image * static_cast<double>(s.size());
@@ -112,7 +101,7 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
         const double u = fx * xc.x() * iz + sk * xc.y() * iz + cx, v = fy * xc.y() * iz + cy;
         double d;
         Eigen::Vector2d grad;
-        if (!sample_distance(D, u, v, d, grad)) continue;
+        if (!detail::bilinear_distance(D, u, v, d, grad)) continue;
         if (d >= params.inlier_px) {
           cost += params.inlier_px * params.inlier_px;
           continue;
@@ -192,7 +181,7 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
       const double u = fx * xc.x() / xc.z() + sk * xc.y() / xc.z() + cx, v = fy * xc.y() / xc.z() + cy;
       double d;
       Eigen::Vector2d grad;
-      if (!sample_distance(D, u, v, d, grad)) continue;
+      if (!detail::bilinear_distance(D, u, v, d, grad)) continue;
       sum += std::min(d, params.inlier_px);
       ++count;
     }

@@ -1,5 +1,7 @@
 #include "linktrack/contours.h"
 
+#include <cmath>
+
 namespace linktrack {
 
 ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
@@ -68,6 +70,28 @@ std::vector<ContourSample> make_template(const ContourTable& table, const Pose& 
   sample_contours(table, pose_to_float(T_cam_link), pinhole_of(camera), static_cast<float>(params.spacing_px),
                   static_cast<float>(params.near_m), scratch, [](float, float, float) {}, &out);
   return out;
+}
+
+ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px) {
+  ChamferScore r;
+  double sum = 0;
+  for (const auto& s : samples) {
+    const int x = static_cast<int>(std::floor(s.px.x() + 0.5f)), y = static_cast<int>(std::floor(s.px.y() + 0.5f));
+    if (x < 0 || y < 0 || x >= distance.cols || y >= distance.rows) continue;
+    const double d = distance.at<float>(y, x);
+    ++r.count;
+    if (d <= inlier_px) ++r.inliers, sum += d;
+    else sum += inlier_px;
+  }
+  r.score = r.count ? sum / r.count : inlier_px;
+  return r;
+}
+
+int samples_inside(const std::vector<ContourSample>& samples, int width, int height) {
+  int inside = 0;
+  for (const auto& s : samples)
+    inside += s.px.x() >= -0.5f && s.px.y() >= -0.5f && s.px.x() < width - 0.5f && s.px.y() < height - 0.5f;
+  return inside;
 }
 
 }  // namespace linktrack

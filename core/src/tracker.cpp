@@ -22,21 +22,6 @@ Pose scale_motion(const Pose& D, double f) {
   return out;
 }
 
-// Truncated chamfer score and inliers of samples against a distance image.
-void score_samples(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
-                   double& score, int& inliers, int& count) {
-  double sum = 0;
-  inliers = count = 0;
-  for (const auto& s : samples) {
-    const int x = static_cast<int>(std::floor(s.px.x() + 0.5f)), y = static_cast<int>(std::floor(s.px.y() + 0.5f));
-    if (x < 0 || y < 0 || x >= distance.cols || y >= distance.rows) continue;
-    const double d = distance.at<float>(y, x);
-    ++count;
-    if (d <= inlier_px) ++inliers, sum += d;
-    else sum += inlier_px;
-  }
-  score = count ? sum / count : inlier_px;
-}
 
 }  // namespace
 
@@ -104,10 +89,7 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
     if (!good) continue;
     // The share of the template inside the image (the engine counts only those).
     const auto tmpl = engine_.make_template(l, hyps[l][b]);
-    const Camera& cam = engine_.camera();
-    int inside = 0;
-    for (const auto& s : tmpl)
-      inside += s.px.x() >= -0.5f && s.px.y() >= -0.5f && s.px.x() < cam.width() - 0.5f && s.px.y() < cam.height() - 0.5f;
+    const int inside = samples_inside(tmpl, engine_.camera().width(), engine_.camera().height());
     if (tmpl.empty() || inside < config_.min_in_image * static_cast<double>(tmpl.size())) continue;
     tracked[l] = true;
     best[l] = T_world_cam * hyps[l][b];
@@ -129,17 +111,15 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     const Pose T = T_cam_world * poses[l];
     hyps[l] = {T};
     const auto tmpl = engine_.make_template(l, T);
-    int inside = 0;
-    for (const auto& s : tmpl)
-      inside += s.px.x() >= -0.5f && s.px.y() >= -0.5f && s.px.x() < cam.width() - 0.5f && s.px.y() < cam.height() - 0.5f;
-    int inl = 0, cnt = 0;
-    score_samples(tmpl, edges.distance, config_.engine.inlier_px, current[l], inl, cnt);
+    const int inside = samples_inside(tmpl, cam.width(), cam.height());
+    const ChamferScore sc = truncated_chamfer(tmpl, edges.distance, config_.engine.inlier_px);
+    current[l] = sc.score;
     // Candidates: a link in view that sits badly, and a link coming back
     // (untracked so far, its parent in hand) whose pose was only guessed.
     const int parent = arm_.parent_link(l);
     const bool returning = untracked_s_[l] > 0 && inside > 0 && (parent < 0 || untracked_s_[parent] == 0);
     const bool in_view = !tmpl.empty() && inside >= config_.min_in_image * static_cast<double>(tmpl.size());
-    const bool bad = current[l] > config_.redetect_score_px || inl < config_.min_inlier_ratio * cnt;
+    const bool bad = sc.score > config_.redetect_score_px || sc.inliers < config_.min_inlier_ratio * sc.count;
     if (!(returning || (in_view && bad))) continue;
     candidate[l] = any = true;
     hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
@@ -240,12 +220,10 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     // A link stays tracked when it also sits well at the fitted pose.
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
-      double sc = 0;
-      int inl = 0, cnt = 0;
-      score_samples(engine_.make_template(l, T_cam_world * start[l]), edges.distance, config_.engine.inlier_px, sc,
-                    inl, cnt);
-      tracked[l] = cnt > 0 && sc <= config_.max_score_px && inl >= config_.min_inlier_ratio * cnt &&
-                   inl >= config_.engine.min_inliers;
+      const ChamferScore sc =
+          truncated_chamfer(engine_.make_template(l, T_cam_world * start[l]), edges.distance, config_.engine.inlier_px);
+      tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
+                   sc.inliers >= config_.engine.min_inliers;
     }
     est = start;
   } else if (config_.alignment == "links") {
@@ -284,8 +262,9 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   out.contours.resize(n);
   for (int l = 0; l < n; ++l) {
     out.contours[l] = engine_.make_template(l, T_cam_world * est[l]);
-    int count = 0;
-    score_samples(out.contours[l], edges.distance, config_.engine.inlier_px, out.scores[l], out.inliers[l], count);
+    const ChamferScore sc = truncated_chamfer(out.contours[l], edges.distance, config_.engine.inlier_px);
+    out.scores[l] = sc.score;
+    out.inliers[l] = sc.inliers;
     if (tracked[l]) {
       out.states[l] = LinkState::Tracked;
       untracked_s_[l] = 0;

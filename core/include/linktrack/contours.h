@@ -27,6 +27,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -120,6 +121,17 @@ struct ContourSample {
 template <class Emit>
 void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& cam, float spacing_px,
                      float near_m, ContourScratch& scratch, Emit&& emit, std::vector<ContourSample>* out);
+
+// A template's samples against a distance image at their nearest pixels, as
+// the engine scores them: `count` samples inside the image, `inliers` within
+// inlier_px, `score` the mean of min(d, inlier_px) (inlier_px when count is 0).
+struct ChamferScore {
+  double score = 0;
+  int inliers = 0, count = 0;
+};
+ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px);
+// How many samples fall on a pixel of a width x height image.
+int samples_inside(const std::vector<ContourSample>& samples, int width, int height);
 
 // All samples of a template (CPU).
 std::vector<ContourSample> make_template(const ContourTable& table, const Pose& T_cam_link, const Camera& camera,
