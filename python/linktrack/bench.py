@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from . import _core
+from .cli import int_at_least
 
 ENGINE_SPLIT = ("upload_ms", "dispatch_ms", "readback_ms")
 TRACK_STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "fill_ms", "refine_ms",
@@ -435,15 +436,6 @@ def run_track(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------
 # Command line
 
-def _int_at_least(lo: int):
-    def parse(s: str) -> int:
-        v = int(s)
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {v}")
-        return v
-    return parse
-
-
 def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: the template engine, the tracker",
                        description="Benchmarks behind the speed claims. Results are checked before they are timed.")
@@ -455,13 +447,13 @@ def register(sub) -> None:
                                   "true pose) against the frame's edge distance image; checks the device against "
                                   "the C++ reference, then times both.")
     e.add_argument("--sequence", help="sequence folder (default: the shared sample, else a generated one)")
-    e.add_argument("--frame", type=_int_at_least(0), default=0, help="frame index (default 0)")
-    e.add_argument("--A", type=_int_at_least(0), default=7, help="latitude steps each side (default 7)")
-    e.add_argument("--B", type=_int_at_least(0), default=7, help="longitude steps each side (default 7)")
+    e.add_argument("--frame", type=int_at_least(0), default=0, help="frame index (default 0)")
+    e.add_argument("--A", type=int_at_least(0), default=7, help="latitude steps each side (default 7)")
+    e.add_argument("--B", type=int_at_least(0), default=7, help="longitude steps each side (default 7)")
     e.add_argument("--delta-deg", type=float, default=1.0, help="grid step, degrees (default 1)")
-    e.add_argument("--runs", type=_int_at_least(1), default=20, help="timed runs per path (default 20)")
-    e.add_argument("--warmup", type=_int_at_least(0), default=3, help="untimed runs first (default 3)")
-    e.add_argument("--threads", type=_int_at_least(0), default=0,
+    e.add_argument("--runs", type=int_at_least(1), default=20, help="timed runs per path (default 20)")
+    e.add_argument("--warmup", type=int_at_least(0), default=3, help="untimed runs first (default 3)")
+    e.add_argument("--threads", type=int_at_least(0), default=0,
                    help="threads of the multi-threaded reference run (default 0: all cores)")
     e.add_argument("--devices", choices=("all", "cpu", "vulkan"), default="all",
                    help="which paths to time (default all)")
@@ -473,7 +465,7 @@ def register(sub) -> None:
                                   "over all frames of all runs, frames per second and the last run's accuracy.")
     t.add_argument("--sequence", help="sequence folder (default: the shared sample, else a generated one)")
     t.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
-    t.add_argument("--runs", type=_int_at_least(1), default=3, help="passes over the sequence (default 3)")
-    t.add_argument("--frames", type=_int_at_least(1), help="the first N frames only (default: all)")
+    t.add_argument("--runs", type=int_at_least(1), default=3, help="passes over the sequence (default 3)")
+    t.add_argument("--frames", type=int_at_least(1), help="the first N frames only (default: all)")
     t.add_argument("--device", help="Vulkan device name, or 'cpu' for the C++ reference (default: the config's)")
     t.set_defaults(func=run_track)

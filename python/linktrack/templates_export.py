@@ -53,6 +53,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from . import _core
+from .cli import int_at_least
 
 FORMAT = "linktrack-templates/1"
 ARRAYS = ("poses", "counts", "offsets", "px", "dir", "model", "depth")
@@ -496,15 +497,6 @@ def run_cli(args: argparse.Namespace) -> int:
     return 0
 
 
-def _int_at_least(lo: int):
-    def parse(s: str) -> int:
-        v = int(s)
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {v}")
-        return v
-    return parse
-
-
 def register(sub) -> None:
     p = sub.add_parser(
         "export-templates", help="write every link's templates on the viewpoint grid to one .npz",
@@ -530,8 +522,8 @@ def register(sub) -> None:
                      help="T_world_camera: a 4x4 JSON file, a file with one TUM line, or the TUM line itself "
                           "('tx ty tz qx qy qz qw', optionally after a timestamp)")
     g = p.add_argument_group("viewpoint grid and templates")
-    g.add_argument("--A", type=_int_at_least(0), default=7, help="latitude steps each side (default: %(default)s)")
-    g.add_argument("--B", type=_int_at_least(0), default=7, help="longitude steps each side (default: %(default)s)")
+    g.add_argument("--A", type=int_at_least(0), default=7, help="latitude steps each side (default: %(default)s)")
+    g.add_argument("--B", type=int_at_least(0), default=7, help="longitude steps each side (default: %(default)s)")
     g.add_argument("--delta-deg", type=float, default=1.0, help="grid step, degrees (default: %(default)s)")
     g.add_argument("--pivot", choices=PIVOTS, default="centre",
                    help="rotate about the mesh's bounding-box centre or the proximal joint (default: %(default)s)")
