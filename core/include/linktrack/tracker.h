@@ -3,12 +3,19 @@
 //   1. edges and their distance transform (EdgeExtractor; undistorted image);
 //   2. prediction of every link from its last poses (known camera motion);
 //   3. every link's templates at the viewpoint grid around its prediction,
-//      scored in one pass of the template engine (Vulkan, or the C++ reference);
-//   4. links whose best template keeps at least min_inliers inliers (and a
-//      good enough score) are tracked: their pose is that hypothesis;
+//      scored in one pass of the template engine (Vulkan, or the C++
+//      reference), samples hidden by other links dropped: a link whose best
+//      template keeps at least min_inliers inliers, enough of them, a good
+//      score and mostly inside the image is a candidate for "tracked";
+//   4. the chain fit (chain_align.h): every link's rotation about its joint
+//      fitted to the edges at once, from the prediction and from the last
+//      poses (the better fit wins); a link in view that sits badly, or one
+//      coming back, is searched again on a wide swing grid about its joint
+//      (re-detection, one more engine pass) and the chain fitted again;
+//      candidates that sit well at the fit are tracked;
 //   5. the others are filled from the chain (fill_topology);
-//   6. all links are refined together (refine_arm): joints closed, links
-//      near their estimates, tracked links on their edges, joint limits;
+//   6. all links are refined together with NLopt (refine_arm): joints closed,
+//      links near their estimates, tracked links on their edges, joint limits;
 //   7. states: tracked / filled / lost, with score and inliers.
 // Losing the whole arm (too few links tracked) starts a recovery: a wider
 // viewpoint search around the last good poses, then the chain's kinematics
@@ -16,7 +23,7 @@
 // (empty, blank) leaves the state as it was and is reported.
 //
 //   Tracker tracker(arm, camera, TrackerConfig{});
-//   tracker.reset(initial_T_world_link);
+//   tracker.reset(initial_T_world_link, 0, fps);
 //   TrackStep s = tracker.step(image_bgr, T_world_camera);   // s.poses, s.states, ...
 #pragma once
 
