@@ -204,7 +204,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   if (config_.alignment == "chain") {
     std::vector<Pose> start = predicted;
     for (int l = 0; l < n; ++l)
-      if (tracked[l] && config_.start_from_grid) start[l].linear() = est[l].linear();
+      if (tracked[l] && (config_.start_from_grid || out.recovered)) start[l].linear() = est[l].linear();
     ChainAlignResult fit = align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain, occ_ptr,
                                        config_.engine.occlusion_margin_m);
     if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts) {

@@ -103,7 +103,10 @@ struct TrackerConfig {
   double redetect_score_px = 3.0;
   double redetect_margin_px = 0.5;
   bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
-  bool start_from_grid = false;   // the chain fit starts from the grid's best rotations of tracked links (else the prediction)
+  // The chain fit starts from the grid's best rotations of tracked links
+  // (else from the prediction); after a loss of the whole arm it always does,
+  // from the recovery grid's.
+  bool start_from_grid = false;
   ChainAlignParams chain;
   AlignParams align;
   RefineParams refine = tracker_refine_defaults();
