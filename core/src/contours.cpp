@@ -15,10 +15,17 @@ ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
     const Eigen::Vector3f& n = tris[f].normal;
     table.face_planes[f] = {n.x(), n.y(), n.z(), n.dot(V[tris[f].v[0]])};  // through a vertex of the face
   }
-  table.segments.resize(segs.size());
-  table.segment_faces.resize(segs.size());
-  for (size_t i = 0; i < segs.size(); ++i) {
-    const Segment& s = segs[i];
+  // Edges between coplanar faces (the diagonals of flat quads: a third of a
+  // typical CAD mesh) are never contours: both faces are always on the same
+  // side of the camera. They are left out of the table, so neither path
+  // classifies them.
+  std::vector<const Segment*> kept;
+  for (const Segment& s : segs)
+    if (!(s.face_count == 2 && s.dihedral_deg < kFlatDeg)) kept.push_back(&s);
+  table.segments.resize(kept.size());
+  table.segment_faces.resize(kept.size());
+  for (size_t i = 0; i < kept.size(); ++i) {
+    const Segment& s = *kept[i];
     PackedSegment& p = table.segments[i];
     for (int k = 0; k < 3; ++k) {
       p.p0[k] = V[s.v0][k];
@@ -38,13 +45,13 @@ ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
   }
   // Segments at each vertex, ascending (counting sort into CSR).
   table.vertex_offsets.assign(V.size() + 1, 0u);
-  for (const Segment& s : segs) ++table.vertex_offsets[s.v0 + 1], ++table.vertex_offsets[s.v1 + 1];
+  for (const Segment* s : kept) ++table.vertex_offsets[s->v0 + 1], ++table.vertex_offsets[s->v1 + 1];
   for (size_t v = 0; v < V.size(); ++v) table.vertex_offsets[v + 1] += table.vertex_offsets[v];
-  table.vertex_segments.resize(2 * segs.size());
+  table.vertex_segments.resize(2 * kept.size());
   std::vector<uint32_t> fill(table.vertex_offsets.begin(), table.vertex_offsets.end() - 1);
-  for (size_t i = 0; i < segs.size(); ++i) {
-    table.vertex_segments[fill[segs[i].v0]++] = static_cast<uint32_t>(i);
-    table.vertex_segments[fill[segs[i].v1]++] = static_cast<uint32_t>(i);
+  for (size_t i = 0; i < kept.size(); ++i) {
+    table.vertex_segments[fill[kept[i]->v0]++] = static_cast<uint32_t>(i);
+    table.vertex_segments[fill[kept[i]->v1]++] = static_cast<uint32_t>(i);
   }
   return table;
 }

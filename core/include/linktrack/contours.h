@@ -62,7 +62,7 @@ static_assert(sizeof(PackedSegment) == 64, "PackedSegment must match the GLSL st
 constexpr uint32_t kSegmentCrease = 0x80000000u;
 constexpr uint32_t kVertexMask = 0x7fffffffu;
 
-// A link's segment table packed for scoring, with the segments meeting at
+// A link's segment table packed for scoring (without its flat edges), with the segments meeting at
 // each vertex (ascending; CSR: vertex_segments[vertex_offsets[v] ..
 // vertex_offsets[v+1]]) for walking contour chains.
 struct ContourTable {
@@ -77,6 +77,8 @@ struct ContourTable {
   std::vector<Eigen::Vector3f> vertices;
   uint32_t words() const { return static_cast<uint32_t>((segments.size() + 31) / 32); }
 };
+// Edges between faces closer to coplanar than this are left out (never contours).
+constexpr double kFlatDeg = 0.01;
 ContourTable pack_contour_table(const Mesh& mesh, double crease_deg);
 
 // Per-template scratch of the chain walk: two bit sets over the segments.
