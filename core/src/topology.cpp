@@ -423,7 +423,8 @@ int enforce_joint_limits(const Arm& arm, std::vector<Pose>& T) {
     const Link& link = arm.links()[c];
     const Eigen::Vector3d ref = T[p].linear() * arm.links()[p].axis(), a = T[c].linear() * link.axis();
     const Eigen::Vector3d in = clamp_to_cone(ref, a, arm.joints()[arm.parent_joint(c)].max_bend_deg * kDeg);
-    if ((in - a).squaredNorm() < 1e-30) continue;
+    // Round-off from an earlier turn leaves a link a hair outside its cone: not a turn.
+    if ((in - a).squaredNorm() < 1e-24) continue;
     // Turn c and everything hanging from it rigidly about c's proximal point.
     Pose turn = Pose::Identity();
     turn.linear() = rotation_between(a, in);
