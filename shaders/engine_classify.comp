@@ -19,8 +19,9 @@
 // Workgroup size: a specialisation constant (the SIMD width on CPU devices, 64 on GPUs).
 layout(local_size_x_id = 1) in;
 
-// Per segment: plane of face 0, plane of face 1, (flags, 0, 0, 0).
-layout(std140, binding = 0) uniform Chunk { vec4 seg_planes[3u * CHUNK]; };
+// Per segment: plane of face 0, plane of face 1. The link's creases come
+// first in its table, so a segment's kind is its index below crease_count.
+layout(std140, binding = 0) uniform Chunk { vec4 seg_planes[2u * CHUNK]; };
 layout(binding = 1) uniform samplerBuffer poses;  // 4 texels per hypothesis; the 4th: camera centre in the link frame
 layout(binding = 2, r32ui) uniform writeonly uimageBuffer bits;
 
@@ -35,14 +36,14 @@ void main() {
   for (uint w = 0u; w < CHUNK / 32u; ++w) words[w] = 0u;
   // Unrolled by the compiler: the offsets are constants.
   [[unroll]] for (uint k = 0u; k < CHUNK; ++k) {
-    vec4 pl0 = seg_planes[3u * k];
-    vec4 pl1 = seg_planes[3u * k + 1u];
-    uint flags = floatBitsToUint(seg_planes[3u * k + 2u].x);
+    vec4 pl0 = seg_planes[2u * k];
+    vec4 pl1 = seg_planes[2u * k + 1u];
+    bool crease = pc.seg_base + k < pc.crease_count;
     precise float e0 = pl0.x * c0 + pl0.y * c1 + pl0.z * c2;
     precise float e1 = pl1.x * c0 + pl1.y * c1 + pl1.z * c2;
     bool f0 = e0 > pl0.w;
     bool f1 = e1 > pl1.w;
-    bool contour = (flags & SEG_CREASE) != 0u ? (f0 || f1) : (f0 != f1);
+    bool contour = crease ? (f0 || f1) : (f0 != f1);
     contour = contour && k < pc.seg_count;
     words[k / 32u] |= contour ? 1u << (k & 31u) : 0u;
   }

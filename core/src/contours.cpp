@@ -19,9 +19,16 @@ ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
   // typical CAD mesh) are never contours: both faces are always on the same
   // side of the camera. They are left out of the table, so neither path
   // classifies them.
+  // Creases (and border and non-manifold edges) first, then the smooth
+  // edges, each in the mesh's chain order: the device tells the two kinds by
+  // index and loads no flag.
   std::vector<const Segment*> kept;
+  const auto is_crease = [&](const Segment& s) { return s.face_count != 2 || s.dihedral_deg > crease_deg; };
   for (const Segment& s : segs)
-    if (!(s.face_count == 2 && s.dihedral_deg < kFlatDeg)) kept.push_back(&s);
+    if (is_crease(s)) kept.push_back(&s);
+  table.crease_count = static_cast<uint32_t>(kept.size());
+  for (const Segment& s : segs)
+    if (!is_crease(s) && s.dihedral_deg >= kFlatDeg) kept.push_back(&s);
   table.segments.resize(kept.size());
   table.segment_faces.resize(kept.size());
   for (size_t i = 0; i < kept.size(); ++i) {
@@ -41,7 +48,7 @@ ContourTable pack_contour_table(const Mesh& mesh, double crease_deg) {
     p.d1 = table.face_planes[f1][3];
     p.v0 = static_cast<uint32_t>(s.v0);
     p.v1 = static_cast<uint32_t>(s.v1);
-    if (s.face_count != 2 || s.dihedral_deg > crease_deg) p.v1 |= kSegmentCrease;
+    if (is_crease(s)) p.v1 |= kSegmentCrease;
   }
   // Segments at each vertex, ascending (counting sort into CSR).
   table.vertex_offsets.assign(V.size() + 1, 0u);

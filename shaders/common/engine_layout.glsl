@@ -7,7 +7,6 @@
 #define CHUNK 256u
 
 
-#define SEG_CREASE 1u        // a contour whenever a face is front-facing
 
 struct TemplateResult {  // 16 bytes
   uint samples; uint inliers; float sum; float score;
@@ -20,7 +19,7 @@ struct LinkInfo {  // 32 bytes
 
 struct ClassifyPush {  // 32 bytes
   uint seg_base; uint seg_count; uint hyp_begin; uint hyp_count;
-  uint words; uint pad0; uint pad1; uint pad2;
+  uint words; uint crease_count; uint pad1; uint pad2;
 };
 
 struct ScorePush {  // 64 bytes

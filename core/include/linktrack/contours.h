@@ -75,6 +75,7 @@ struct ContourTable {
   std::vector<std::array<float, 4>> face_planes;
   std::vector<std::array<uint32_t, 2>> segment_faces;
   std::vector<Eigen::Vector3f> vertices;
+  uint32_t crease_count = 0;  // segments [0, crease_count) are creases, the rest smooth
   uint32_t words() const { return static_cast<uint32_t>((segments.size() + 31) / 32); }
 };
 // Edges between faces closer to coplanar than this are left out (never contours).

@@ -7,7 +7,6 @@ namespace linktrack::vk {
 
 constexpr uint32_t kChunk = 256;  // segments per engine_classify dispatch
 constexpr uint32_t kMaxSegments = 65535;  // vertex indices and segment indices are 16-bit
-constexpr uint32_t kSegCrease = 1u;
 constexpr uint32_t kUniformWindow = 65536;  // bytes a uniform-buffer binding may show
 
 struct LinkInfoGpu {
@@ -23,7 +22,7 @@ struct TemplateResultGpu {
 static_assert(sizeof(TemplateResultGpu) == 16, "TemplateResult must match GLSL");
 
 struct ClassifyPushGpu {
-  uint32_t seg_base, seg_count, hyp_begin, hyp_count, words, pad0, pad1, pad2;
+  uint32_t seg_base, seg_count, hyp_begin, hyp_count, words, crease_count, pad1, pad2;
 };
 static_assert(sizeof(ClassifyPushGpu) == 32, "ClassifyPush must match GLSL");
 

@@ -34,13 +34,13 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 
 constexpr size_t kAlign = 256;  // a multiple of every device's minUniformBufferOffsetAlignment
 size_t align_up(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
-constexpr size_t kChunkBytes = vk::kChunk * 3 * 16;  // a chunk of the classification table
+constexpr size_t kChunkBytes = vk::kChunk * 2 * 16;  // a chunk of the classification table
 static_assert(kChunkBytes % kAlign == 0, "chunks must start at aligned offsets");
 
 struct LinkTables {
   uint32_t classify;                 // byte offset of the classification table
   uint32_t vert_base, seg_base, adj_base;  // first entries in the texel buffers
-  uint32_t seg_count, words;
+  uint32_t seg_count, words, crease_count;
 };
 
 class VulkanBackend : public ScoringBackend {
@@ -71,17 +71,16 @@ class VulkanBackend : public ScoringBackend {
       o.seg_count = static_cast<uint32_t>(t.segments.size());
       o.words = t.words();
       const size_t padded = (t.segments.size() + vk::kChunk - 1) / vk::kChunk * vk::kChunk;
-      std::vector<float> cls(padded * 12, 0.f);
+      std::vector<float> cls(padded * 8, 0.f);
       for (size_t i = 0; i < t.segments.size(); ++i) {
         const PackedSegment& s = t.segments[i];
-        float* c = &cls[12 * i];
+        float* c = &cls[8 * i];
         std::copy(s.n0, s.n0 + 3, c);
         c[3] = s.d0;
         std::copy(s.n1, s.n1 + 3, c + 4);
         c[7] = s.d1;
-        const uint32_t flags = (s.v1 & kSegmentCrease) ? vk::kSegCrease : 0u;
-        std::memcpy(&c[8], &flags, 4);
       }
+      o.crease_count = t.crease_count;
       o.classify = append(cls.data(), cls.size() * sizeof(float));
       o.vert_base = static_cast<uint32_t>(verts.size() / 4);
       for (size_t v = 0; v <= t.vertices.size(); ++v) {
@@ -224,7 +223,7 @@ class VulkanBackend : public ScoringBackend {
       const uint32_t groups = (info[l].hyp_count + wg_ - 1) / wg_;
       for (uint32_t base = 0; base < o.seg_count; base += vk::kChunk) {
         vk::ClassifyPushGpu cp{base, std::min(vk::kChunk, o.seg_count - base), info[l].hyp_begin,
-                               info[l].hyp_count, max_words_, 0, 0, 0};
+                               info[l].hyp_count, max_words_, o.crease_count, 0, 0};
         cmd_.dispatch(classify_, groups, 1, 1, &cp, sizeof cp,
                       {o.classify + base / vk::kChunk * static_cast<uint32_t>(kChunkBytes)});
       }
