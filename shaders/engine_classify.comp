@@ -1,17 +1,19 @@
 #version 450
 // Pass 1 of template scoring (method steps 7-8): which segments of a link
-// are contours for each hypothesis. One invocation per hypothesis; one
-// dispatch per chunk of CHUNK segments, whose first segment comes in a push
-// constant. Every lane reads the same segments at offsets built from push
-// constants and constants only, which a SIMD device (lavapipe) turns into
-// one scalar load shared by all lanes; the loop over the chunk is unrolled.
-// Output: one bit per segment and hypothesis (1 = contour) in `bits`.
+// are contours for each hypothesis. Only the segments whose class may differ
+// between the link's hypotheses come here (contour_bounds.h, decided on the
+// host per call); the score kernel merges their bits with the certain ones.
+// One invocation per hypothesis; one dispatch per chunk of CHUNK of them,
+// whose first comes in a push constant. Every lane reads the same entries at
+// offsets built from push constants and constants only, which a SIMD device
+// (lavapipe) turns into one scalar load shared by all lanes; the loop over
+// the chunk is unrolled. Output: one bit per listed segment and hypothesis
+// (1 = contour) in `bits`, in list order.
 //
-// Mirrors the classification at the top of sample_contours()
-// (core/include/linktrack/contours_impl.h): a face is front-facing when
-// dot(n, c) > d for the camera centre c in the link frame; a segment is a
-// contour when it is a silhouette (faces disagree) or a crease (flagged)
-// with a front face.
+// Mirrors segment_is_contour() (core/include/linktrack/contours.h): a face
+// is front-facing when dot(n, c) > d for the camera centre c in the link
+// frame; a segment is a contour when it is a silhouette (faces disagree) or
+// a crease with a front face.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_control_flow_attributes : require
 #include "engine_layout.glsl"
@@ -19,8 +21,8 @@
 // Workgroup size: a specialisation constant (the SIMD width on CPU devices, 64 on GPUs).
 layout(local_size_x_id = 1) in;
 
-// Per segment: plane of face 0, plane of face 1. The link's creases come
-// first in its table, so a segment's kind is its index below crease_count.
+// Per listed segment: plane of face 0, plane of face 1. Creases come first in
+// the list, so a segment's kind is its position below crease_count.
 layout(std140, binding = 0) uniform Chunk { vec4 seg_planes[2u * CHUNK]; };
 layout(binding = 1) uniform samplerBuffer poses;  // 4 texels per hypothesis; the 4th: camera centre in the link frame
 layout(binding = 2, r32ui) uniform writeonly uimageBuffer bits;

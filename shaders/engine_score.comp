@@ -7,7 +7,9 @@
 //
 // Shaped for SIMD devices that run both sides of every branch (lavapipe):
 // work is skipped only by loops that end early, so each pass loops over just
-// what it needs. Pass 2 loops over the lane's contour bits: projection, the
+// what it needs. Pass 2 loops over the lane's contour bits (the link's
+// certain contours merged with the classified bits of its uncertain
+// segments, see engine_classify.comp): projection, the
 // samples of long segments, a bit for short ones. Pass 3 walks the chains of
 // short contour segments and joins them into runs (claim 6). The distance
 // image is a texel buffer (texelFetch: a gather); the occlusion test is a
@@ -34,8 +36,11 @@ layout(binding = 5) uniform samplerBuffer dist_tex;
 layout(binding = 6) uniform samplerBuffer occ_depth_tex;
 layout(binding = 7) uniform isamplerBuffer occ_label_tex;
 layout(std430, binding = 8) writeonly buffer Results { TemplateResult results[]; };
-layout(binding = 9, r32ui) uniform readonly uimageBuffer contour_bits;
+layout(binding = 9, r32ui) uniform readonly uimageBuffer class_bits;  // engine_classify's output
 layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short bits, then used bits
+// Per word of a link's bit sets: certain contours, uncertain segments, the
+// position of its first uncertain segment in the classified bits.
+layout(binding = 11) uniform usamplerBuffer bounds_tex;
 
 layout(push_constant) uniform Push { ScorePush pc; };
 
@@ -100,11 +105,24 @@ void main() {
   uint slot = live ? g : pc.total_hyps + link_id * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
   uint short_base = slot * 2u * pc.words;
   uint used_base = short_base + pc.words;
-  uint contour_base = g * pc.words;
+  uint class_base = g * li.class_words;
 
   // Pass 2: the lane's contour segments: samples of the long ones, bits for the short ones.
   for (uint w = 0u; w < li.words; ++w) {
-    uint bits = imageLoad(contour_bits, int(contour_base + w)).x;
+    uvec4 bw = texelFetch(bounds_tex, int(li.bounds_base + w));
+    uint bits = bw.x;
+    uint uncertain = bw.y;
+    if (uncertain != 0u) {  // deposit the word's classified bits at its uncertain positions
+      uint sh = bw.z & 31u;
+      uint cls = imageLoad(class_bits, int(class_base + (bw.z >> 5))).x >> sh;
+      if (sh != 0u) cls |= imageLoad(class_bits, int(class_base + (bw.z >> 5) + 1u)).x << (32u - sh);
+      while (uncertain != 0u) {
+        uint j = uint(findLSB(uncertain));
+        uncertain &= uncertain - 1u;
+        bits |= (cls & 1u) << j;
+        cls >>= 1u;
+      }
+    }
     uint shorts = 0u;
     while (bits != 0u) {
       uint k = uint(findLSB(bits));

@@ -3,18 +3,19 @@
 #ifndef ENGINE_LAYOUT_GLSL
 #define ENGINE_LAYOUT_GLSL
 
-// Segments classified per dispatch of engine_classify.comp.
+// Uncertain segments classified per dispatch of engine_classify.comp.
 #define CHUNK 256u
-
-
 
 struct TemplateResult {  // 16 bytes
   uint samples; uint inliers; float sum; float score;
 };
 
-struct LinkInfo {  // 32 bytes
+struct LinkInfo {  // 48 bytes
   uint seg_count; uint hyp_begin; uint hyp_count; uint words;
-  uint vert_base; uint seg_base; uint adj_base; uint pad;  // the link's first entries in the shared tables
+  uint vert_base; uint seg_base; uint adj_base;  // the link's first entries in the shared tables
+  uint bounds_base;  // its first word in the frame's bounds (contour_bounds.h)
+  uint class_words;  // words per hypothesis of the classified bits (all links)
+  uint pad0; uint pad1; uint pad2;
 };
 
 struct ClassifyPush {  // 32 bytes

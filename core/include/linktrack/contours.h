@@ -110,6 +110,15 @@ inline std::array<float, 3> camera_centre(const PoseF& T) {
           -(r[2] * t[0] + r[5] * t[1] + r[8] * t[2])};
 }
 
+// The classification of one segment for camera centre c (link frame): a
+// silhouette (one face front-facing, dot(n, c) > d, the other not) or a
+// crease with a front-facing face. The expression both paths evaluate.
+inline bool segment_is_contour(const PackedSegment& s, const std::array<float, 3>& c) {
+  const bool f0 = s.n0[0] * c[0] + s.n0[1] * c[1] + s.n0[2] * c[2] > s.d0;
+  const bool f1 = s.n1[0] * c[0] + s.n1[1] * c[1] + s.n1[2] * c[2] > s.d1;
+  return (s.v1 & kSegmentCrease) ? (f0 || f1) : (f0 != f1);
+}
+
 // One sample of a template.
 struct ContourSample {
   Eigen::Vector2f px;     // pixel (0,0 = centre of the top-left pixel)

@@ -38,7 +38,6 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
   const float* r = T.r;
   const float* t = T.t;
   const std::array<float, 3> c = camera_centre(T);
-  const float c0 = c[0], c1 = c[1], c2 = c[2];
 
   auto put = [&](float u, float v, float z, float du, float dv, const Eigen::Vector3f& model) {
     emit(u, v, z);
@@ -54,10 +53,7 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
   scratch.used.assign(table.words(), 0u);
   for (uint32_t i = 0; i < n; ++i) {
     const PackedSegment& s = segs[i];
-    const bool f0 = s.n0[0] * c0 + s.n0[1] * c1 + s.n0[2] * c2 > s.d0;
-    const bool f1 = s.n1[0] * c0 + s.n1[1] * c1 + s.n1[2] * c2 > s.d1;
-    const bool contour = (s.v1 & kSegmentCrease) ? (f0 || f1) : (f0 != f1);
-    if (!contour) continue;
+    if (!segment_is_contour(s, c)) continue;
     const Projected a = detail::project_point(r, t, s.p0, cam, near_m);
     const Projected b = detail::project_point(r, t, s.p1, cam, near_m);
     if (!a.ok || !b.ok) continue;

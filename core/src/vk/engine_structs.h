@@ -5,15 +5,16 @@
 
 namespace linktrack::vk {
 
-constexpr uint32_t kChunk = 256;  // segments per engine_classify dispatch
+constexpr uint32_t kChunk = 256;  // uncertain segments per engine_classify dispatch
 constexpr uint32_t kMaxSegments = 65535;  // vertex indices and segment indices are 16-bit
 constexpr uint32_t kUniformWindow = 65536;  // bytes a uniform-buffer binding may show
 
 struct LinkInfoGpu {
   uint32_t seg_count, hyp_begin, hyp_count, words;
-  uint32_t vert_base, seg_base, adj_base, pad;
+  uint32_t vert_base, seg_base, adj_base, bounds_base;
+  uint32_t class_words, pad0, pad1, pad2;
 };
-static_assert(sizeof(LinkInfoGpu) == 32, "LinkInfo must match GLSL");
+static_assert(sizeof(LinkInfoGpu) == 48, "LinkInfo must match GLSL");
 
 struct TemplateResultGpu {
   uint32_t samples, inliers;

@@ -1,18 +1,21 @@
 // The device path of the template engine.
 //
-// At construction each link's classification table (both face planes and a
-// flag per segment, padded to whole chunks) is packed into one buffer read
-// through a dynamic uniform-buffer binding, chunk by chunk; the vertices with
-// their adjacency offsets, the segments' vertex pairs and the adjacency lists
-// of all links go into three texel buffers. Per call the hypotheses (with their
-// camera centres) and the distance image (and optionally the occlusion
-// image) are uploaded; engine_classify runs once per chunk of segments,
-// engine_score once per link, engine_best once — one submission — and the
+// At construction the vertices with their adjacency offsets, the segments'
+// vertex pairs and the adjacency lists of all links go into three texel
+// buffers. Per call the host bounds each link's camera centres and sorts its
+// segments into certain contours, certain non-contours and uncertain ones
+// (contour_bounds.h); the uncertain ones' face planes (padded to whole
+// chunks, read through a dynamic uniform-buffer binding chunk by chunk), the
+// per-word bounds, the hypotheses (with their camera centres) and the
+// distance image (and optionally the occlusion image) are uploaded;
+// engine_classify runs once per chunk of uncertain segments, engine_score
+// once for all links, engine_best once — one submission — and the
 // per-template results come back in one read.
 #include <algorithm>
 #include <chrono>
 #include <cstring>
 
+#include "linktrack/contour_bounds.h"
 #include "linktrack/error.h"
 #include "linktrack/spv/engine_best.spv.h"
 #include "linktrack/spv/engine_classify.spv.h"
@@ -33,31 +36,21 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 constexpr size_t kAlign = 256;  // a multiple of every device's minUniformBufferOffsetAlignment
-size_t align_up(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
-constexpr size_t kChunkBytes = vk::kChunk * 2 * 16;  // a chunk of the classification table
+constexpr size_t kChunkBytes = vk::kChunk * 2 * 16;  // a chunk of uncertain segments' face planes
 static_assert(kChunkBytes % kAlign == 0, "chunks must start at aligned offsets");
+static_assert(kChunkBytes <= 16384, "a chunk must fit the smallest maxUniformBufferRange Vulkan allows");
+constexpr uint32_t kChunkWords = vk::kChunk / 32;
 
 struct LinkTables {
-  uint32_t classify;                 // byte offset of the classification table
   uint32_t vert_base, seg_base, adj_base;  // first entries in the texel buffers
-  uint32_t seg_count, words, crease_count;
+  uint32_t seg_count, words;
 };
 
 class VulkanBackend : public ScoringBackend {
  public:
   VulkanBackend(const std::vector<ContourTable>& tables, const std::string& device)
-      : ctx_(vk::ContextOptions{device}) {
+      : ctx_(vk::ContextOptions{device}), tables_host_(tables) {
     name_ = ctx_.info().name;
-    if (ctx_.limits().maxUniformBufferRange < vk::kUniformWindow)
-      throw DeviceError(name_ + ": uniform buffers of 64 KiB are needed, the device offers " +
-                        std::to_string(ctx_.limits().maxUniformBufferRange) + " bytes");
-    std::vector<char> packed;
-    auto append = [&](const void* data, size_t bytes) {
-      const size_t off = packed.size();
-      packed.resize(align_up(off + bytes));
-      std::memcpy(packed.data() + off, data, bytes);
-      return static_cast<uint32_t>(off);
-    };
     std::vector<float> verts;
     std::vector<uint32_t> segs, adj;
     for (size_t l = 0; l < tables.size(); ++l) {
@@ -70,18 +63,6 @@ class VulkanBackend : public ScoringBackend {
       LinkTables o{};
       o.seg_count = static_cast<uint32_t>(t.segments.size());
       o.words = t.words();
-      const size_t padded = (t.segments.size() + vk::kChunk - 1) / vk::kChunk * vk::kChunk;
-      std::vector<float> cls(padded * 8, 0.f);
-      for (size_t i = 0; i < t.segments.size(); ++i) {
-        const PackedSegment& s = t.segments[i];
-        float* c = &cls[8 * i];
-        std::copy(s.n0, s.n0 + 3, c);
-        c[3] = s.d0;
-        std::copy(s.n1, s.n1 + 3, c + 4);
-        c[7] = s.d1;
-      }
-      o.crease_count = t.crease_count;
-      o.classify = append(cls.data(), cls.size() * sizeof(float));
       o.vert_base = static_cast<uint32_t>(verts.size() / 4);
       for (size_t v = 0; v <= t.vertices.size(); ++v) {
         const Eigen::Vector3f p = v < t.vertices.size() ? t.vertices[v] : Eigen::Vector3f::Zero();
@@ -104,11 +85,6 @@ class VulkanBackend : public ScoringBackend {
     texel_table(verts_, verts_view_, verts.data(), verts.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
     texel_table(segs_, segs_view_, segs.data(), segs.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
     texel_table(adj_, adj_view_, adj.data(), adj.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
-    // The bit sets' stride: whole chunks, since engine_classify writes all words of its last chunk.
-    max_words_ = (max_words_ + vk::kChunk / 32 - 1) / (vk::kChunk / 32) * (vk::kChunk / 32);
-    packed.resize(packed.size() + vk::kUniformWindow);  // every window stays inside the buffer
-    tables_ = vk::Buffer(ctx_, packed.size());
-    tables_.copy_from_cpu(packed.data(), packed.size());
 
     // Small workgroups on CPU devices keep both cores busy with few hypotheses.
     wg_ = ctx_.info().type == "cpu" ? std::max(1u, ctx_.info().subgroup_size) : 64u;
@@ -119,14 +95,13 @@ class VulkanBackend : public ScoringBackend {
     const std::vector<B> score_bindings = {B::UniformTexelBuffer, B::UniformTexelBuffer, B::UniformTexelBuffer,
                                            B::StorageBuffer,      B::UniformTexelBuffer, B::UniformTexelBuffer,
                                            B::UniformTexelBuffer, B::UniformTexelBuffer, B::StorageBuffer,
-                                           B::StorageTexelBuffer, B::StorageTexelBuffer};
+                                           B::StorageTexelBuffer, B::StorageTexelBuffer, B::UniformTexelBuffer};
     for (uint32_t occ = 0; occ < 2; ++occ)
       score_[occ] = vk::ComputePipeline(ctx_, kEngineScoreSpv, sizeof kEngineScoreSpv, score_bindings,
                                         sizeof(vk::ScorePushGpu), occ ? "engine_score (occlusion)" : "engine_score",
                                         {{0, occ}, {1, wg_}});
     best_ = vk::ComputePipeline(ctx_, kEngineBestSpv, sizeof kEngineBestSpv, 3, sizeof(vk::ScorePushGpu),
                                 "engine_best");
-    classify_.bind(0, tables_, kChunkBytes);
     for (auto& p : score_) {
       p.bind(0, verts_view_);
       p.bind(1, segs_view_);
@@ -152,18 +127,46 @@ class VulkanBackend : public ScoringBackend {
     // --- upload
     std::vector<vk::LinkInfoGpu> info(n_links);
     std::vector<float> poses;
-    uint32_t n_hyp = 0;
+    std::vector<std::array<float, 3>> centres;
+    std::vector<uint32_t> bounds;  // per word: certain contours, uncertain segments, first position, 0
+    std::vector<float> planes;     // the uncertain segments' face planes, each link's padded to whole chunks
+    // Per link: its first chunk, its uncertain segments and how many of them are creases.
+    std::vector<uint32_t> chunk_start(n_links), uncertain(n_links), creases(n_links);
+    uint32_t n_hyp = 0, max_class_words = 0;
     for (uint32_t l = 0; l < n_links; ++l) {
       const LinkTables& o = links_tables_[l];
-      info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words, o.vert_base, o.seg_base,
-                 o.adj_base, 0};
-      n_hyp += static_cast<uint32_t>(hyps[l].size());
+      const ContourTable& table = tables_host_[l];
+      centres.clear();
       for (const PoseF& T : hyps[l]) {
         const std::array<float, 3> c = camera_centre(T);
+        centres.push_back(c);
         poses.insert(poses.end(), {T.r[0], T.r[1], T.r[2], T.t[0], T.r[3], T.r[4], T.r[5], T.t[1], T.r[6], T.r[7],
                                    T.r[8], T.t[2], c[0], c[1], c[2], 0.f});
       }
+      const ContourBounds cb = contour_bounds(table, centres);
+      info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words, o.vert_base, o.seg_base,
+                 o.adj_base, static_cast<uint32_t>(bounds.size() / 4), 0, 0, 0, 0};
+      n_hyp += static_cast<uint32_t>(hyps[l].size());
+      for (uint32_t w = 0; w < o.words; ++w) bounds.insert(bounds.end(), {cb.contour[w], cb.uncertain[w], cb.first[w], 0u});
+      chunk_start[l] = static_cast<uint32_t>(planes.size() * sizeof(float) / kChunkBytes);
+      uncertain[l] = static_cast<uint32_t>(cb.list.size());
+      creases[l] = cb.crease_count;
+      const size_t chunks = (cb.list.size() + vk::kChunk - 1) / vk::kChunk;
+      planes.resize(planes.size() + chunks * vk::kChunk * 8, 0.f);
+      float* dst = planes.data() + chunk_start[l] * vk::kChunk * 8;
+      for (uint32_t i : cb.list) {
+        const PackedSegment& s = table.segments[i];
+        std::copy(s.n0, s.n0 + 3, dst);
+        dst[3] = s.d0;
+        std::copy(s.n1, s.n1 + 3, dst + 4);
+        dst[7] = s.d1;
+        dst += 8;
+      }
+      // engine_classify writes whole chunks; engine_score may read one word past a link's last.
+      max_class_words = std::max(max_class_words, static_cast<uint32_t>(chunks) * kChunkWords + 1);
     }
+    for (auto& i : info) i.class_words = max_class_words;
+    if (planes.empty()) planes.resize(vk::kChunk * 8, 0.f);  // a valid binding even with nothing to classify
     const size_t n_results = static_cast<size_t>(n_links) * stride;
     const size_t image_bytes = static_cast<size_t>(W) * H * sizeof(float);
     links_.reserve(ctx_, info.size() * sizeof(vk::LinkInfoGpu));
@@ -171,10 +174,14 @@ class VulkanBackend : public ScoringBackend {
     best_buf_.reserve(ctx_, n_links * sizeof(int32_t));
     reserve_view(poses_, poses_view_, poses.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
     reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
-    reserve_view(contour_bits_, contour_bits_view_, size_t(n_hyp) * max_words_ * 4, VK_FORMAT_R32_UINT);
+    reserve_view(class_bits_, class_bits_view_, size_t(n_hyp) * max_class_words * 4, VK_FORMAT_R32_UINT);
+    reserve_view(bounds_, bounds_view_, bounds.size() * sizeof(uint32_t), VK_FORMAT_R32G32B32A32_UINT);
+    planes_.reserve(ctx_, planes.size() * sizeof(float));
     reserve_view(scratch_, scratch_view_, (size_t(n_hyp) + wg_ * n_links) * 2 * max_words_ * 4, VK_FORMAT_R32_UINT);
     links_.copy_from_cpu(info);
     poses_.copy_from_cpu(poses);
+    bounds_.copy_from_cpu(bounds);
+    planes_.copy_from_cpu(planes);
     distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
     const bool occ = in.occlusion != nullptr;
     if (occ) {
@@ -188,16 +195,18 @@ class VulkanBackend : public ScoringBackend {
     // --- dispatch: classification per chunk, scoring per link, each link's best; one submission
     const auto t_dispatch = Clock::now();
     vk::ComputePipeline& score = score_[occ ? 1 : 0];
+    classify_.bind(0, planes_, kChunkBytes);
     classify_.bind(1, poses_view_);
-    classify_.bind(2, contour_bits_view_);
+    classify_.bind(2, class_bits_view_);
     score.bind(3, links_);
     score.bind(4, poses_view_);
     score.bind(5, distance_view_);
     score.bind(6, occ ? occ_depth_view_ : dummy_view_f_);
     score.bind(7, occ ? occ_label_view_ : dummy_view_i_);
     score.bind(8, results_);
-    score.bind(9, contour_bits_view_);
+    score.bind(9, class_bits_view_);
     score.bind(10, scratch_view_);
+    score.bind(11, bounds_view_);
     best_.bind(0, links_);
     best_.bind(1, results_);
     best_.bind(2, best_buf_);
@@ -219,13 +228,12 @@ class VulkanBackend : public ScoringBackend {
     pc.total_hyps = n_hyp;
     cmd_.begin();
     for (uint32_t l = 0; l < n_links; ++l) {
-      const LinkTables& o = links_tables_[l];
       const uint32_t groups = (info[l].hyp_count + wg_ - 1) / wg_;
-      for (uint32_t base = 0; base < o.seg_count; base += vk::kChunk) {
-        vk::ClassifyPushGpu cp{base, std::min(vk::kChunk, o.seg_count - base), info[l].hyp_begin,
-                               info[l].hyp_count, max_words_, o.crease_count, 0, 0};
+      for (uint32_t base = 0; base < uncertain[l]; base += vk::kChunk) {
+        vk::ClassifyPushGpu cp{base, std::min(vk::kChunk, uncertain[l] - base), info[l].hyp_begin,
+                               info[l].hyp_count, max_class_words, creases[l], 0, 0};
         cmd_.dispatch(classify_, groups, 1, 1, &cp, sizeof cp,
-                      {o.classify + base / vk::kChunk * static_cast<uint32_t>(kChunkBytes)});
+                      {static_cast<uint32_t>((chunk_start[l] + base / vk::kChunk) * kChunkBytes)});
       }
     }
     cmd_.barrier();
@@ -264,13 +272,14 @@ class VulkanBackend : public ScoringBackend {
 
   vk::Context ctx_;
   std::string name_;
+  std::vector<ContourTable> tables_host_;  // the host decides per call which segments need classifying
   std::vector<LinkTables> links_tables_;
   uint32_t max_words_ = 1;
   uint32_t wg_ = 8;  // workgroup size of engine_classify and engine_score
-  vk::Buffer tables_, verts_, segs_, adj_;
+  vk::Buffer verts_, segs_, adj_, planes_;
   vk::BufferView verts_view_, segs_view_, adj_view_;
-  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, contour_bits_, scratch_, dummy_;
-  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, contour_bits_view_, scratch_view_;
+  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, class_bits_, scratch_, bounds_, dummy_;
+  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, class_bits_view_, scratch_view_, bounds_view_;
   vk::BufferView dummy_view_f_, dummy_view_i_;
   vk::ComputePipeline classify_, score_[2], best_;
   vk::CommandBuffer cmd_;
