@@ -27,7 +27,7 @@
 layout(local_size_x_id = 1) in;
 layout(constant_id = 0) const bool OCCLUSION = false;
 
-layout(binding = 0) uniform samplerBuffer vert_tex;   // per vertex: position, first adjacency entry (bits)
+layout(binding = 0) uniform samplerBuffer vert_tex;   // per vertex: position, its adjacency (bits: first entry | count << 20)
 layout(binding = 1) uniform usamplerBuffer seg_tex;   // per segment: v0 | v1 << 16
 layout(binding = 2) uniform usamplerBuffer adj_tex;   // adjacency lists: segments at each vertex
 layout(std430, binding = 3) readonly buffer Links { LinkInfo links[]; };
@@ -37,7 +37,7 @@ layout(binding = 6) uniform samplerBuffer occ_depth_tex;
 layout(binding = 7) uniform isamplerBuffer occ_label_tex;
 layout(std430, binding = 8) writeonly buffer Results { TemplateResult results[]; };
 layout(binding = 9, r32ui) uniform readonly uimageBuffer class_bits;  // engine_classify's output
-layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short bits, then used bits
+layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short contour segments not yet walked
 // Per word of a link's bit sets: certain contours, uncertain segments, the
 // position of its first uncertain segment in the classified bits.
 layout(binding = 11) uniform usamplerBuffer bounds_tex;
@@ -103,8 +103,7 @@ void main() {
   // Scratch slots: one per hypothesis, then a workgroup's worth per link for the idle
   // lanes of its last workgroup (they redo the last hypothesis).
   uint slot = live ? g : pc.total_hyps + link_id * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
-  uint short_base = slot * 2u * pc.words;
-  uint used_base = short_base + pc.words;
+  uint avail_base = slot * pc.words;
   uint class_base = g * li.class_words;
 
   // Pass 2: the lane's contour segments: samples of the long ones, bits for the short ones.
@@ -145,28 +144,28 @@ void main() {
         emit(u, v, z);
       }
     }
-    imageStore(scratch, int(short_base + w), uvec4(shorts));
-    imageStore(scratch, int(used_base + w), uvec4(0u));
+    imageStore(scratch, int(avail_base + w), uvec4(shorts));
   }
 
-  // Pass 3: chains of short contour segments, joined into runs.
+  // Pass 3: chains of short contour segments, joined into runs. One bit set
+  // (short and not yet walked) stands for the reference's two; a segment's
+  // entry vertex is the previous one's exit, so its projection is reused.
   for (uint w = 0u; w < li.words; ++w) {
-    uint avail = imageLoad(scratch, int(short_base + w)).x & ~imageLoad(scratch, int(used_base + w)).x;
+    uint avail = imageLoad(scratch, int(avail_base + w)).x;
     while (avail != 0u) {
       uint cur = w * 32u + uint(findLSB(avail));
       uint entry = segment(cur) & 0xffffu;
+      vec4 a = project_point(vertex(entry).xyz);
       bool run_open = false;
       precise float run_len = 0.0;
       float au = 0.0, av = 0.0, az = 0.0, bu = 0.0, bv = 0.0, bz = 0.0;
       for (;;) {
-        int uw = int(used_base + (cur >> 5));
-        imageStore(scratch, uw, uvec4(imageLoad(scratch, uw).x | (1u << (cur & 31u))));
+        int uw = int(avail_base + (cur >> 5));
+        imageStore(scratch, uw, uvec4(imageLoad(scratch, uw).x & ~(1u << (cur & 31u))));
         uint sv = segment(cur);
-        uint sv0 = sv & 0xffffu, sv1 = sv >> 16;
-        bool forward = sv0 == entry;
-        uint exit_v = forward ? sv1 : sv0;
-        vec4 a = project_point(vertex(forward ? sv0 : sv1).xyz);
-        vec4 b = project_point(vertex(forward ? sv1 : sv0).xyz);
+        uint exit_v = (sv & 0xffffu) == entry ? sv >> 16 : sv & 0xffffu;
+        vec4 pv = vertex(exit_v);
+        vec4 b = project_point(pv.xyz);
         precise float du = b.x - a.x;
         precise float dv = b.y - a.y;
         precise float len = sqrt(du * du + dv * dv);
@@ -184,19 +183,19 @@ void main() {
         }
         // Next: the lowest-index unused short contour segment at the exit vertex.
         uint next = li.seg_count;
-        uint k1 = floatBitsToUint(vertex(exit_v + 1u).w);
-        for (uint k = floatBitsToUint(vertex(exit_v).w); k < k1; ++k) {
+        uint adj = floatBitsToUint(pv.w);
+        uint k1 = (adj & 0xfffffu) + (adj >> 20);
+        for (uint k = adj & 0xfffffu; k < k1; ++k) {
           uint j = adjacency(k);
-          uint avail_j = imageLoad(scratch, int(short_base + (j >> 5))).x &
-                         ~imageLoad(scratch, int(used_base + (j >> 5))).x;
-          if (((avail_j >> (j & 31u)) & 1u) != 0u) { next = j; break; }
+          if (((imageLoad(scratch, int(avail_base + (j >> 5))).x >> (j & 31u)) & 1u) != 0u) { next = j; break; }
         }
         if (next == li.seg_count) break;
         cur = next;
         entry = exit_v;
+        a = b;
       }
       if (run_open && run_len >= 0.5 * s) emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz));
-      avail = imageLoad(scratch, int(short_base + w)).x & ~imageLoad(scratch, int(used_base + w)).x;
+      avail = imageLoad(scratch, int(avail_base + w)).x;
     }
   }
 

@@ -64,10 +64,16 @@ class VulkanBackend : public ScoringBackend {
       o.seg_count = static_cast<uint32_t>(t.segments.size());
       o.words = t.words();
       o.vert_base = static_cast<uint32_t>(verts.size() / 4);
-      for (size_t v = 0; v <= t.vertices.size(); ++v) {
-        const Eigen::Vector3f p = v < t.vertices.size() ? t.vertices[v] : Eigen::Vector3f::Zero();
+      for (size_t v = 0; v < t.vertices.size(); ++v) {
+        const Eigen::Vector3f& p = t.vertices[v];
+        // Its adjacency: first entry (< 2^20: at most two per segment) | count << 20.
+        const uint32_t count = t.vertex_offsets[v + 1] - t.vertex_offsets[v];
+        if (count >= 4096)
+          throw DeviceError("link " + std::to_string(l) + ": vertex " + std::to_string(v) + " meets " +
+                            std::to_string(count) + " edges; the device path takes up to 4095 (use device='cpu')");
+        const uint32_t packed = t.vertex_offsets[v] | count << 20;
         float adj_bits;
-        std::memcpy(&adj_bits, &t.vertex_offsets[v], 4);
+        std::memcpy(&adj_bits, &packed, 4);
         verts.insert(verts.end(), {p.x(), p.y(), p.z(), adj_bits});
       }
       o.seg_base = static_cast<uint32_t>(segs.size());
@@ -177,7 +183,7 @@ class VulkanBackend : public ScoringBackend {
     reserve_view(class_bits_, class_bits_view_, size_t(n_hyp) * max_class_words * 4, VK_FORMAT_R32_UINT);
     reserve_view(bounds_, bounds_view_, bounds.size() * sizeof(uint32_t), VK_FORMAT_R32G32B32A32_UINT);
     planes_.reserve(ctx_, planes.size() * sizeof(float));
-    reserve_view(scratch_, scratch_view_, (size_t(n_hyp) + wg_ * n_links) * 2 * max_words_ * 4, VK_FORMAT_R32_UINT);
+    reserve_view(scratch_, scratch_view_, (size_t(n_hyp) + wg_ * n_links) * max_words_ * 4, VK_FORMAT_R32_UINT);
     links_.copy_from_cpu(info);
     poses_.copy_from_cpu(poses);
     bounds_.copy_from_cpu(bounds);
