@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "engine_fixtures.h"
+#include "linktrack/contour_bounds.h"
 #include "linktrack/error.h"
 #include "linktrack/viewpoints.h"
 #include "test_util.h"
@@ -218,7 +219,9 @@ TEST(EngineAgreement, DeviceMatchesReferenceOnRandomScenes) {
       Pose centre = test::random_pose_in_view(rng);
       for (const auto& q : cpu.make_template(l, centre)) outline.push_back(q.px);
       const int n = 50 + 40 * l;  // links with different hypothesis counts
-      for (int h = 0; h < n; ++h) hyps[l].push_back(test::perturb(rng, centre, 8.0, 10.0));
+      // Spreads from a tight grid (most segments certain on the host) to a wide search (few).
+      const double spread_deg = 1.0 + 6.0 * l;
+      for (int h = 0; h < n; ++h) hyps[l].push_back(test::perturb(rng, centre, spread_deg, spread_deg));
     }
     cv::Mat dist = test::distance_of_points(outline, cam.width(), cam.height(), rng, 40);
     ScoreResult a = cpu.score(dist, hyps), b = dev.score(dist, hyps);
@@ -264,6 +267,44 @@ TEST(EngineAgreement, BestSelectionOnDeviceMatchesReference) {
   dist.forEach<float>([](float& v, const int*) { v = std::floor(v); });
   ScoreResult a = cpu.score(dist, hyps), b = dev.score(dist, hyps);
   EXPECT_EQ(a.best, b.best);
+}
+
+// The host's bound: a segment it calls certain has that class at every
+// hypothesis of the set, and tight sets leave most segments certain.
+TEST(ContourBounds, CertainSegmentsKeepTheirClassAtEveryHypothesis) {
+  const unsigned seed = test::test_seed() + 2;
+  std::mt19937 rng(seed);
+  SCOPED_TRACE("LINKTRACK_TEST_SEED=" + std::to_string(seed - 2));
+  for (int trial = 0; trial < 12; ++trial) {
+    const Mesh mesh = test::random_mesh(rng);
+    const ContourTable table = pack_contour_table(mesh, 35.0);
+    const Pose centre = test::random_pose_in_view(rng);
+    const double spread_deg = std::vector<double>{0.0, 1.0, 5.0, 40.0}[trial % 4];
+    std::vector<std::array<float, 3>> centres;
+    for (int h = 0; h < 100; ++h) centres.push_back(camera_centre(pose_to_float(test::perturb(rng, centre, spread_deg, spread_deg))));
+    const ContourBounds b = contour_bounds(table, centres);
+    ASSERT_EQ(b.contour.size(), table.words());
+    uint32_t listed = 0, creases = 0;
+    for (uint32_t i = 0; i < table.segments.size(); ++i) {
+      const bool uncertain = detail::test_bit(b.uncertain, i), always = detail::test_bit(b.contour, i);
+      EXPECT_FALSE(uncertain && always) << "segment " << i;
+      if (uncertain) {
+        ASSERT_LT(listed, b.list.size());
+        EXPECT_EQ(b.list[listed], i);
+        EXPECT_EQ(b.first[i >> 5] + __builtin_popcount(b.uncertain[i >> 5] & ((1u << (i & 31u)) - 1u)), listed);
+        creases += (table.segments[i].v1 & kSegmentCrease) != 0;
+        EXPECT_EQ((table.segments[i].v1 & kSegmentCrease) != 0, listed < b.crease_count) << "creases come first";
+        ++listed;
+        continue;
+      }
+      for (const auto& c : centres)
+        ASSERT_EQ(segment_is_contour(table.segments[i], c), always) << "segment " << i << ", trial " << trial;
+    }
+    EXPECT_EQ(listed, b.list.size());
+    EXPECT_EQ(creases, b.crease_count);
+    if (spread_deg <= 1.0)
+      EXPECT_LT(b.list.size(), table.segments.size() / 2) << "a tight set should leave most segments certain";
+  }
 }
 
 TEST(Viewpoints, GridAroundPredictedPose) {
