@@ -39,7 +39,8 @@ layout(std430, binding = 8) writeonly buffer Results { TemplateResult results[];
 layout(binding = 9, r32ui) uniform readonly uimageBuffer class_bits;  // engine_classify's output
 layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short contour segments not yet walked
 // Per word of a link's bit sets: certain contours, uncertain segments, the
-// position of its first uncertain segment in the classified bits.
+// position of its first uncertain segment in the classified bits, segments
+// short and visible at every hypothesis (contour_bounds.h).
 layout(binding = 11) uniform usamplerBuffer bounds_tex;
 
 layout(push_constant) uniform Push { ScorePush pc; };
@@ -122,7 +123,8 @@ void main() {
         cls >>= 1u;
       }
     }
-    uint shorts = 0u;
+    uint shorts = bits & bw.w;  // no need to project these to know
+    bits &= ~bw.w;
     while (bits != 0u) {
       uint k = uint(findLSB(bits));
       bits &= bits - 1u;

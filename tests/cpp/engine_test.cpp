@@ -269,20 +269,43 @@ TEST(EngineAgreement, BestSelectionOnDeviceMatchesReference) {
   EXPECT_EQ(a.best, b.best);
 }
 
-// The host's bound: a segment it calls certain has that class at every
-// hypothesis of the set, and tight sets leave most segments certain.
+// The host's bounds: a segment it calls certain has that class at every
+// hypothesis of the set, one it calls short is short at every hypothesis,
+// and tight sets leave most segments certain.
 TEST(ContourBounds, CertainSegmentsKeepTheirClassAtEveryHypothesis) {
   const unsigned seed = test::test_seed() + 2;
   std::mt19937 rng(seed);
   SCOPED_TRACE("LINKTRACK_TEST_SEED=" + std::to_string(seed - 2));
+  const PinholeF cam = pinhole_of(test::test_camera());
+  uint32_t far_shorts = 0;
   for (int trial = 0; trial < 12; ++trial) {
+    const float spacing = 2.0f + trial % 3;
     const Mesh mesh = test::random_mesh(rng);
     const ContourTable table = pack_contour_table(mesh, 35.0);
-    const Pose centre = test::random_pose_in_view(rng);
+    Pose centre = test::random_pose_in_view(rng);
+    const bool far = trial % 4 == 1;  // 1-2.4 m away: many segments under the spacing
+    if (far) centre.translation() *= 4.0;
     const double spread_deg = std::vector<double>{0.0, 1.0, 5.0, 40.0}[trial % 4];
+    std::vector<PoseF> hyps;
     std::vector<std::array<float, 3>> centres;
-    for (int h = 0; h < 100; ++h) centres.push_back(camera_centre(pose_to_float(test::perturb(rng, centre, spread_deg, spread_deg))));
-    const ContourBounds b = contour_bounds(table, centres);
+    for (int h = 0; h < 100; ++h) {
+      hyps.push_back(pose_to_float(test::perturb(rng, centre, spread_deg, spread_deg)));
+      centres.push_back(camera_centre(hyps.back()));
+    }
+    const ContourBounds b = contour_bounds(table, hyps, cam, spacing, 0.01f);
+    // Always short: the reference's projection says so at every hypothesis.
+    uint32_t shorts = 0;
+    for (uint32_t i = 0; i < table.segments.size(); ++i) {
+      if (!detail::test_bit(b.always_short, i)) continue;
+      ++shorts;
+      const PackedSegment& s = table.segments[i];
+      for (const PoseF& T : hyps) {
+        const auto a = detail::project_point(T.r, T.t, s.p0, cam, 0.01f), e = detail::project_point(T.r, T.t, s.p1, cam, 0.01f);
+        ASSERT_TRUE(a.ok && e.ok) << "segment " << i;
+        ASSERT_LT(std::hypot(e.u - a.u, e.v - a.v), spacing) << "segment " << i << ", trial " << trial;
+      }
+    }
+    if (far) far_shorts += shorts;
     ASSERT_EQ(b.contour.size(), table.words());
     uint32_t listed = 0, creases = 0;
     for (uint32_t i = 0; i < table.segments.size(); ++i) {
@@ -305,8 +328,8 @@ TEST(ContourBounds, CertainSegmentsKeepTheirClassAtEveryHypothesis) {
     if (spread_deg <= 1.0)
       EXPECT_LT(b.list.size(), table.segments.size() / 2) << "a tight set should leave most segments certain";
   }
+  EXPECT_GT(far_shorts, 0u) << "far away, some segments should be short at every hypothesis";
 }
-
 TEST(Viewpoints, GridAroundPredictedPose) {
   Pose T = Pose::Identity();
   T.translation() = Eigen::Vector3d(0.1, 0, 0.5);

@@ -133,8 +133,7 @@ class VulkanBackend : public ScoringBackend {
     // --- upload
     std::vector<vk::LinkInfoGpu> info(n_links);
     std::vector<float> poses;
-    std::vector<std::array<float, 3>> centres;
-    std::vector<uint32_t> bounds;  // per word: certain contours, uncertain segments, first position, 0
+    std::vector<uint32_t> bounds;  // per word: certain contours, uncertain segments, first position, always short
     std::vector<float> planes;     // the uncertain segments' face planes, each link's padded to whole chunks
     // Per link: its first chunk, its uncertain segments and how many of them are creases.
     std::vector<uint32_t> chunk_start(n_links), uncertain(n_links), creases(n_links);
@@ -142,18 +141,16 @@ class VulkanBackend : public ScoringBackend {
     for (uint32_t l = 0; l < n_links; ++l) {
       const LinkTables& o = links_tables_[l];
       const ContourTable& table = tables_host_[l];
-      centres.clear();
       for (const PoseF& T : hyps[l]) {
         const std::array<float, 3> c = camera_centre(T);
-        centres.push_back(c);
         poses.insert(poses.end(), {T.r[0], T.r[1], T.r[2], T.t[0], T.r[3], T.r[4], T.r[5], T.t[1], T.r[6], T.r[7],
                                    T.r[8], T.t[2], c[0], c[1], c[2], 0.f});
       }
-      const ContourBounds cb = contour_bounds(table, centres);
+      const ContourBounds cb = contour_bounds(table, hyps[l], in.camera, in.spacing_px, in.near_m);
       info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words, o.vert_base, o.seg_base,
                  o.adj_base, static_cast<uint32_t>(bounds.size() / 4), 0, 0, 0, 0};
       n_hyp += static_cast<uint32_t>(hyps[l].size());
-      for (uint32_t w = 0; w < o.words; ++w) bounds.insert(bounds.end(), {cb.contour[w], cb.uncertain[w], cb.first[w], 0u});
+      for (uint32_t w = 0; w < o.words; ++w) bounds.insert(bounds.end(), {cb.contour[w], cb.uncertain[w], cb.first[w], cb.always_short[w]});
       chunk_start[l] = static_cast<uint32_t>(planes.size() * sizeof(float) / kChunkBytes);
       uncertain[l] = static_cast<uint32_t>(cb.list.size());
       creases[l] = cb.crease_count;
