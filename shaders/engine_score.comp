@@ -26,6 +26,7 @@
 // Workgroup size: a specialisation constant (the SIMD width on CPU devices, 64 on GPUs).
 layout(local_size_x_id = 1) in;
 layout(constant_id = 0) const bool OCCLUSION = false;
+layout(constant_id = 2) const bool ORIENTATION = false;  // oriented matching: along_edge() in contours.h
 
 layout(binding = 0) uniform samplerBuffer vert_tex;   // per vertex: position, its adjacency (bits: first entry | count << 20)
 layout(binding = 1) uniform usamplerBuffer seg_tex;   // per segment: v0 | v1 << 16
@@ -42,6 +43,7 @@ layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short contour segm
 // position of its first uncertain segment in the classified bits, segments
 // short and visible at every hypothesis (contour_bounds.h).
 layout(binding = 11) uniform usamplerBuffer bounds_tex;
+layout(binding = 12) uniform samplerBuffer dir_tex;  // per pixel: unit tangent of the nearest edge
 
 layout(push_constant) uniform Push { ScorePush pc; };
 
@@ -52,7 +54,7 @@ float dist_sum = 0.0;
 float r[9];
 float t0, t1, t2;
 
-void emit(float u, float v, float z) {
+void emit(float u, float v, float z, float du, float dv) {
   if (!(u >= -0.5 && u < float(pc.width) - 0.5 && v >= -0.5 && v < float(pc.height) - 0.5)) return;
   int x = min(pc.width - 1, int(floor(u + 0.5)));
   int y = min(pc.height - 1, int(floor(v + 0.5)));
@@ -63,7 +65,16 @@ void emit(float u, float v, float z) {
   }
   n_samples += 1u;
   float d = texelFetch(dist_tex, idx).x;
-  if (d <= pc.inlier_px) {
+  bool inlier = d <= pc.inlier_px;
+  if (ORIENTATION) {
+    vec2 tg = texelFetch(dir_tex, idx).xy;
+    precise float p = tg.x * du + tg.y * dv;
+    precise float q = du * du + dv * dv;
+    precise float lhs = p * p;
+    precise float rhs = pc.orientation_cos2 * q;
+    inlier = inlier && lhs >= rhs;
+  }
+  if (inlier) {
     n_inliers += 1u;
     dist_sum += d;
   }
@@ -143,7 +154,7 @@ void main() {
         precise float z = a.z + t3 * (b.z - a.z);
         precise float u = a.x + tk * du;
         precise float v = a.y + tk * dv;
-        emit(u, v, z);
+        emit(u, v, z, du, dv);
       }
     }
     imageStore(scratch, int(avail_base + w), uvec4(shorts));
@@ -180,7 +191,7 @@ void main() {
           run_len = len;
         }
         if (run_len > s) {
-          emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz));
+          emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz), bu - au, bv - av);
           run_open = false;
         }
         // Next: the lowest-index unused short contour segment at the exit vertex.
@@ -196,7 +207,8 @@ void main() {
         entry = exit_v;
         a = b;
       }
-      if (run_open && run_len >= 0.5 * s) emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz));
+      if (run_open && run_len >= 0.5 * s)
+        emit(0.5 * (au + bu), 0.5 * (av + bv), 2.0 * az * bz / (az + bz), bu - au, bv - av);
       avail = imageLoad(scratch, int(avail_base + w)).x;
     }
   }

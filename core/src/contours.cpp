@@ -82,11 +82,12 @@ std::vector<ContourSample> make_template(const ContourTable& table, const Pose& 
   std::vector<ContourSample> out;
   ContourScratch scratch;
   sample_contours(table, pose_to_float(T_cam_link), pinhole_of(camera), static_cast<float>(params.spacing_px),
-                  static_cast<float>(params.near_m), scratch, [](float, float, float) {}, &out);
+                  static_cast<float>(params.near_m), scratch, [](float, float, float, float, float) {}, &out);
   return out;
 }
 
-ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px) {
+ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
+                               const cv::Mat* direction, float orientation_cos2) {
   ChamferScore r;
   double sum = 0;
   for (const auto& s : samples) {
@@ -94,7 +95,12 @@ ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const 
     if (x < 0 || y < 0 || x >= distance.cols || y >= distance.rows) continue;
     const double d = distance.at<float>(y, x);
     ++r.count;
-    if (d <= inlier_px) ++r.inliers, sum += d;
+    bool inlier = d <= inlier_px;
+    if (inlier && direction) {
+      const cv::Vec2f t = direction->at<cv::Vec2f>(y, x);
+      inlier = along_edge(t[0], t[1], s.dir.x(), s.dir.y(), orientation_cos2);
+    }
+    if (inlier) ++r.inliers, sum += d;
     else sum += inlier_px;
   }
   r.score = r.count ? sum / r.count : inlier_px;

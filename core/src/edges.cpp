@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "linktrack/error.h"
+#include "distance_transform.h"
 
 namespace linktrack {
 
@@ -100,12 +101,44 @@ EdgeExtractor::EdgeExtractor(const Camera& camera, const EdgeParams& params)
   }
 }
 
+namespace {
+
+// Per pixel, the unit tangent (along the edge) of its nearest edge pixel,
+// from the gradient there; (0, 0) where there is none.
+cv::Mat nearest_edge_tangents(const cv::Mat& edges, const cv::Mat& nearest, const cv::Mat& dx, const cv::Mat& dy) {
+  cv::Mat at_edges(edges.size(), CV_32FC2, cv::Scalar(0.f, 0.f));  // filled on edge pixels only
+  for (int y = 0; y < edges.rows; ++y) {
+    const uchar* e = edges.ptr<uchar>(y);
+    const short* gx = dx.ptr<short>(y);
+    const short* gy = dy.ptr<short>(y);
+    cv::Vec2f* t = at_edges.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < edges.cols; ++x) {
+      if (!e[x]) continue;
+      const float len = std::hypot(static_cast<float>(gx[x]), static_cast<float>(gy[x]));
+      if (len > 0.f) t[x] = cv::Vec2f(-gy[x] / len, gx[x] / len);
+    }
+  }
+  cv::Mat out(edges.size(), CV_32FC2);
+  const cv::Vec2f* lut = at_edges.ptr<cv::Vec2f>();
+  cv::parallel_for_(cv::Range(0, edges.rows), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      const int* n = nearest.ptr<int>(y);
+      cv::Vec2f* o = out.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < edges.cols; ++x) o[x] = n[x] < 0 ? cv::Vec2f(0.f, 0.f) : lut[n[x]];
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
 EdgeResult EdgeExtractor::failed(std::string problem) const {
   EdgeResult r;
   const cv::Size size(camera_.width(), camera_.height());
   r.grey = cv::Mat::zeros(size, CV_8U);
   r.edges = cv::Mat::zeros(size, CV_8U);
   r.distance = cv::Mat(size, CV_32F, cv::Scalar(params_.max_distance_px));
+  if (params_.directions) r.direction = cv::Mat(size, CV_32FC2, cv::Scalar(0.f, 0.f));
   r.ok = false;
   r.problem = std::move(problem);
   return r;
@@ -175,10 +208,12 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   } else {
     smooth = source;
   }
-  cv::Mat canny;
+  // The gradient (also the edges' directions): the 3x3 Sobel of grey, or
+  // of the strongest channel at each pixel.
+  cv::Mat dx, dy;
   if (smooth.channels() == 1) {
-    // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
-    cv::Canny(smooth, canny, params_.canny_low, params_.canny_high, 3, true);
+    cv::Sobel(smooth, dx, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+    cv::Sobel(smooth, dy, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
   } else {
     // Per pixel, the gradient of the channel where it is strongest (scaled
     // to grey levels: the channels' weights in a grey image sum to one, so a
@@ -186,7 +221,8 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     cv::Mat dx3, dy3;
     cv::Sobel(smooth, dx3, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
     cv::Sobel(smooth, dy3, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
-    cv::Mat dx(smooth.size(), CV_16SC1), dy(smooth.size(), CV_16SC1);
+    dx.create(smooth.size(), CV_16SC1);
+    dy.create(smooth.size(), CV_16SC1);
     for (int y = 0; y < smooth.rows; ++y) {
       const cv::Vec3s* ax = dx3.ptr<cv::Vec3s>(y);
       const cv::Vec3s* ay = dy3.ptr<cv::Vec3s>(y);
@@ -202,8 +238,10 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
         oy[x] = ay[x][best];
       }
     }
-    cv::Canny(dx, dy, canny, params_.canny_low, params_.canny_high, true);
   }
+  // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
+  cv::Mat canny;
+  cv::Canny(dx, dy, canny, params_.canny_low, params_.canny_high, true);
   r.edges_ms = ms_since(t0);
 
   // Grouping: Canny output is one pixel thin, so an 8-connected group's
@@ -213,15 +251,24 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   group_edges(canny, params_.min_segment_px, r.edges, r.edge_pixels, r.segments, r.dropped_segments);
   r.group_ms = ms_since(t0);
 
-  // Exact Euclidean distance (OpenCV's precise mask is the Felzenszwalb-
-  // Huttenlocher transform). An own version with integer parabola
-  // intersections was only ~10 % faster here (4.0 vs 4.5 ms): not worth its code.
+  // Exact Euclidean distance; with each pixel's nearest edge pixel when the
+  // directions are asked for (OpenCV's precise transform, otherwise: faster).
   t0 = Clock::now();
-  cv::Mat background;
-  cv::bitwise_not(r.edges, background);  // distanceTransform measures to the nearest zero pixel
-  cv::distanceTransform(background, r.distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-  cv::min(r.distance, params_.max_distance_px, r.distance);
+  cv::Mat nearest;
+  if (params_.directions) {
+    detail::edge_distance_transform(r.edges, static_cast<float>(params_.max_distance_px), r.distance, nearest);
+  } else {
+    cv::Mat background;
+    cv::bitwise_not(r.edges, background);  // distanceTransform measures to the nearest zero pixel
+    cv::distanceTransform(background, r.distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+    cv::min(r.distance, params_.max_distance_px, r.distance);
+  }
   r.distance_ms = ms_since(t0);
+  if (params_.directions) {
+    t0 = Clock::now();
+    r.direction = nearest_edge_tangents(r.edges, nearest, dx, dy);
+    r.direction_ms = ms_since(t0);
+  }
 
   r.ok = true;
   if (r.edge_pixels == 0) r.problem = "no edges kept";  // still ok: an empty scene is a valid frame

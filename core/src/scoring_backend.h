@@ -14,6 +14,8 @@ struct ScoringInput {
   const cv::Mat* distance = nullptr;                 // CV_32F, continuous
   const std::vector<std::vector<PoseF>>* hypotheses = nullptr;
   const OcclusionImage* occlusion = nullptr;         // may be null
+  const cv::Mat* direction = nullptr;                // CV_32FC2, continuous; null: no orientation test
+  float orientation_cos2 = 0.f;                      // along_edge()'s threshold
   PinholeF camera{};
   float spacing_px = 3.f, near_m = 0.01f, inlier_px = 8.f, occlusion_margin_m = 0.004f;
   int min_inliers = 15;

@@ -38,7 +38,7 @@ const std::string& TemplateEngine::device_name() const { return backend_->name()
 bool TemplateEngine::on_device() const { return backend_->on_device(); }
 
 void TemplateEngine::check_inputs(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hyps,
-                                  const OcclusionImage* occ) const {
+                                  const OcclusionImage* occ, const cv::Mat* direction) const {
   const std::string size = std::to_string(camera_.width()) + "x" + std::to_string(camera_.height());
   if (distance.type() != CV_32FC1)
     throw FormatError("engine.score: distance image must be float32 (one channel)");
@@ -55,13 +55,18 @@ void TemplateEngine::check_inputs(const cv::Mat& distance, const std::vector<std
         occ->label.size() != distance.size())
       throw FormatError("engine.score: occlusion image must be float32 depth and int32 label of size " + size);
   }
+  if (direction && (direction->type() != CV_32FC2 || direction->size() != distance.size()))
+    throw FormatError("engine.score: direction image must be float32 with two channels (a unit tangent) of size " +
+                      size);
 }
 
 ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<std::vector<Pose>>& hyps,
-                                  const OcclusionImage* occlusion) {
+                                  const OcclusionImage* occlusion, const cv::Mat* direction_in) {
   const auto t0 = std::chrono::steady_clock::now();
-  check_inputs(distance_in, hyps, occlusion);
+  check_inputs(distance_in, hyps, occlusion, direction_in);
   const cv::Mat distance = distance_in.isContinuous() ? distance_in : distance_in.clone();
+  cv::Mat direction;
+  if (direction_in) direction = direction_in->isContinuous() ? *direction_in : direction_in->clone();
   OcclusionImage occ;
   if (occlusion) {
     occ.depth = occlusion->depth.isContinuous() ? occlusion->depth : occlusion->depth.clone();
@@ -82,6 +87,10 @@ ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<
   in.near_m = static_cast<float>(params_.contour.near_m);
   in.inlier_px = static_cast<float>(params_.inlier_px);
   in.occlusion_margin_m = static_cast<float>(params_.occlusion_margin_m);
+  if (direction_in) {
+    in.direction = &direction;
+    in.orientation_cos2 = orientation_cos2(params_.orientation_deg);
+  }
   in.min_inliers = params_.min_inliers;
   in.max_hypotheses = max_n;
 

@@ -22,14 +22,28 @@ Pose scale_motion(const Pose& D, double f) {
   return out;
 }
 
+EdgeParams with_directions(const TrackerConfig& c) {
+  EdgeParams p = c.edges;
+  p.directions = c.engine.orientation_deg < 90.0;
+  return p;
+}
+
+// The edge directions for oriented matching, when they were computed.
+const cv::Mat* directions(const EdgeResult& edges) { return edges.direction.empty() ? nullptr : &edges.direction; }
 
 }  // namespace
+
+ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges,
+                              bool oriented) const {
+  return truncated_chamfer(samples, edges.distance, config_.engine.inlier_px, oriented ? directions(edges) : nullptr,
+                           orientation_cos2(config_.engine.orientation_deg));
+}
 
 Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& config)
     : arm_(arm),
       camera_(camera),
       config_(config),
-      edges_(camera, config.edges),
+      edges_(camera, with_directions(config)),
       engine_(arm, edges_.pinhole(), config.engine, config.device) {
   poses_.assign(arm.num_links(), Pose::Identity());
   previous_ = poses_;
@@ -73,7 +87,7 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   std::vector<std::vector<Pose>> hyps(n);
   for (int l = 0; l < n; ++l)
     hyps[l] = viewpoint_hypotheses(T_cam_world * predicted[l], grid_pivot(arm_.links()[l], grid.pivot), grid);
-  ScoreResult r = engine_.score(edges.distance, hyps, occ);
+  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges));
   out.timings.engine = r.timings;
   const int centre = grid.index(0, 0);
   for (int l = 0; l < n; ++l) {
@@ -112,8 +126,10 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     hyps[l] = {T};
     const auto tmpl = engine_.make_template(l, T);
     const int inside = samples_inside(tmpl, cam.width(), cam.height());
-    const ChamferScore sc = truncated_chamfer(tmpl, edges.distance, config_.engine.inlier_px);
-    current[l] = sc.score;
+    // The states' thresholds hold for the plain score; the engine's grid is
+    // oriented, so the current pose is compared with it in the same terms.
+    const ChamferScore sc = chamfer(tmpl, edges, false);
+    current[l] = chamfer(tmpl, edges, true).score;
     // Candidates: a link in view that sits badly, and a link coming back
     // (untracked so far, its parent in hand) whose pose was only guessed.
     const int parent = arm_.parent_link(l);
@@ -125,7 +141,7 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
   }
   if (!any) return false;
-  ScoreResult r = engine_.score(edges.distance, hyps, occ);
+  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges));
   bool moved = false;
   for (int l : arm_.order()) {
     if (!candidate[l] || r.best[l] < 0) continue;
@@ -221,7 +237,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
       const ChamferScore sc =
-          truncated_chamfer(engine_.make_template(l, T_cam_world * start[l]), edges.distance, config_.engine.inlier_px);
+          chamfer(engine_.make_template(l, T_cam_world * start[l]), edges, false);
       tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
                    sc.inliers >= config_.engine.min_inliers;
     }
@@ -262,7 +278,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   out.contours.resize(n);
   for (int l = 0; l < n; ++l) {
     out.contours[l] = engine_.make_template(l, T_cam_world * est[l]);
-    const ChamferScore sc = truncated_chamfer(out.contours[l], edges.distance, config_.engine.inlier_px);
+    const ChamferScore sc = chamfer(out.contours[l], edges, false);
     out.scores[l] = sc.score;
     out.inliers[l] = sc.inliers;
     if (tracked[l]) {

@@ -101,6 +101,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("inlier_px", c.engine.inlier_px)
       .add("min_inliers", c.engine.min_inliers)
       .add("occlusion_margin_m", c.engine.occlusion_margin_m)
+      .add("orientation_deg", c.engine.orientation_deg)
       .add("threads", c.engine.threads);
   Fields refine;
   refine.add("alpha", c.refine.alpha)
@@ -175,6 +176,8 @@ void validate(const TrackerConfig& c, const std::string& where) {
     throw FormatError(where + ".alignment: expected \"chain\", \"links\" or \"none\", found \"" + c.alignment + "\"");
   if (c.refine_rounds < 0) throw FormatError(where + ".refine_rounds: must be >= 0");
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
+  if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
+    throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }
 
 }  // namespace

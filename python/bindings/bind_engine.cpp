@@ -109,10 +109,12 @@ void bind_engine(py::module_& m) {
   py::class_<TemplateEngine>(m, "TemplateEngine",
       "Every link's templates at all hypotheses, scored against a distance image in one pass.\n\n"
       "device: None for the default Vulkan device, a device name, or 'cpu' for the C++ reference.\n"
-      "Parameters: spacing_px, crease_deg, near_m, inlier_px (L), min_inliers (M), occlusion_margin_m, threads.")
+      "Parameters: spacing_px, crease_deg, near_m, inlier_px (L), min_inliers (M), occlusion_margin_m, "
+      "orientation_deg (with a direction image: the largest angle between a sample's contour and the nearest "
+      "edge for an inlier), threads.")
       .def(py::init([](const Arm& arm, const Camera& camera, py::object device, double spacing_px,
                        double crease_deg, double near_m, double inlier_px, int min_inliers,
-                       double occlusion_margin_m, int threads) {
+                       double occlusion_margin_m, double orientation_deg, int threads) {
              EngineParams p;
              p.contour.spacing_px = spacing_px;
              p.contour.crease_deg = crease_deg;
@@ -120,6 +122,7 @@ void bind_engine(py::module_& m) {
              p.inlier_px = inlier_px;
              p.min_inliers = min_inliers;
              p.occlusion_margin_m = occlusion_margin_m;
+             p.orientation_deg = orientation_deg;
              p.threads = threads;
              std::string dev = device.is_none() ? "" : device.cast<std::string>();
              py::gil_scoped_release release;
@@ -127,12 +130,13 @@ void bind_engine(py::module_& m) {
            }),
            py::arg("arm"), py::arg("camera"), py::arg("device") = py::none(), py::arg("spacing_px") = 3.0,
            py::arg("crease_deg") = 35.0, py::arg("near_m") = 0.01, py::arg("inlier_px") = 8.0,
-           py::arg("min_inliers") = 15, py::arg("occlusion_margin_m") = 0.004, py::arg("threads") = 0)
+           py::arg("min_inliers") = 15, py::arg("occlusion_margin_m") = 0.004, py::arg("orientation_deg") = 30.0,
+           py::arg("threads") = 0)
       .def_property_readonly("device_name", &TemplateEngine::device_name)
       .def_property_readonly("on_device", &TemplateEngine::on_device)
       .def_property_readonly("num_links", &TemplateEngine::num_links)
       .def("score", [](TemplateEngine& e, py::object distance_image, py::object hypotheses,
-                       py::object occ_depth, py::object occ_label) {
+                       py::object occ_depth, py::object occ_label, py::object direction) {
         cv::Mat dist = distance_from_numpy(distance_image, e.camera());
         auto hyps = hypotheses_from_numpy(hypotheses, e.num_links(), "TemplateEngine.score");
         OcclusionImage occ;
@@ -146,15 +150,24 @@ void bind_engine(py::module_& m) {
           occ.depth = cv::Mat(dist.rows, dist.cols, CV_32F, const_cast<float*>(d.data())).clone();
           occ.label = cv::Mat(dist.rows, dist.cols, CV_32S, const_cast<int32_t*>(l.data())).clone();
         }
+        cv::Mat dir;
+        if (!direction.is_none()) {
+          auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(direction);
+          if (!a || a.ndim() != 3 || a.shape(0) != dist.rows || a.shape(1) != dist.cols || a.shape(2) != 2)
+            throw FormatError("TemplateEngine.score: direction: expected float32 (" + std::to_string(dist.rows) +
+                              ", " + std::to_string(dist.cols) + ", 2), got shape " + (a ? shape_of(a) : "?"));
+          dir = cv::Mat(dist.rows, dist.cols, CV_32FC2, const_cast<float*>(a.data())).clone();
+        }
         ScoreResult r;
         {
           py::gil_scoped_release release;
-          r = e.score(dist, hyps, use_occ ? &occ : nullptr);
+          r = e.score(dist, hyps, use_occ ? &occ : nullptr, dir.empty() ? nullptr : &dir);
         }
         return result_to_dict(r);
       }, py::arg("distance_image"), py::arg("hypotheses"), py::arg("occlusion_depth") = py::none(),
-         py::arg("occlusion_label") = py::none(),
-         "distance_image: float32 (H, W) pixels; hypotheses: float64 (n_links, N, 4, 4) T_cam_link.\n"
+         py::arg("occlusion_label") = py::none(), py::arg("direction") = py::none(),
+         "distance_image: float32 (H, W) pixels; hypotheses: float64 (n_links, N, 4, 4) T_cam_link;\n"
+         "direction: optional float32 (H, W, 2) unit tangent of the nearest edge (EdgeExtractor.process).\n"
          "Returns dict: samples, inliers (int32 (n_links, N)), mean_distance, score (float32 (n_links, N)), "
          "best (int32 (n_links,), -1 = none), timings (dict, ms).")
       .def("templates", [](const TemplateEngine& e, py::object hypotheses) {

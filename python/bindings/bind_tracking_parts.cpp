@@ -23,9 +23,13 @@ py::array_t<uint8_t> u8_to_numpy(const cv::Mat& m) {
   return a;
 }
 
+// CV_32F -> (H, W), CV_32FC2 -> (H, W, 2).
 py::array_t<float> f32_to_numpy(const cv::Mat& m) {
-  py::array_t<float> a({static_cast<py::ssize_t>(m.rows), static_cast<py::ssize_t>(m.cols)});
-  for (int y = 0; y < m.rows; ++y) std::memcpy(a.mutable_data(y, 0), m.ptr<float>(y), m.cols * sizeof(float));
+  std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(m.rows), static_cast<py::ssize_t>(m.cols)};
+  if (m.channels() > 1) shape.push_back(m.channels());
+  py::array_t<float> a(shape);
+  const size_t row = static_cast<size_t>(m.cols) * m.channels() * sizeof(float);
+  for (int y = 0; y < m.rows; ++y) std::memcpy(reinterpret_cast<char*>(a.mutable_data()) + y * row, m.ptr<float>(y), row);
   return a;
 }
 
@@ -73,18 +77,21 @@ void bind_tracking_parts(py::module_& m) {
       "shorter than min_segment_px dropped) and their distance image, clamped at max_distance_px.\n\n"
       "Parameters: blur_sigma, canny_low, canny_high (on the L2 Sobel magnitude of the 8-bit grey image), "
       "min_segment_px, max_distance_px, min_contrast (grey-level span below which an image is blank), "
-      "colour (Canny on the strongest channel's gradient of colour images).")
+      "colour (Canny on the strongest channel's gradient of colour images), directions (the nearest edge's "
+      "tangent at every pixel, for oriented matching).")
       .def(py::init([](const Camera& camera, double blur_sigma, double canny_low, double canny_high,
-                       int min_segment_px, double max_distance_px, double min_contrast, bool colour) {
+                       int min_segment_px, double max_distance_px, double min_contrast, bool colour,
+                       bool directions) {
              EdgeParams p;
              p.blur_sigma = blur_sigma, p.canny_low = canny_low, p.canny_high = canny_high;
              p.min_segment_px = min_segment_px, p.max_distance_px = max_distance_px, p.min_contrast = min_contrast;
              p.colour = colour;
+             p.directions = directions;
              return std::make_unique<EdgeExtractor>(camera, p);
            }),
            py::arg("camera"), py::arg("blur_sigma") = 1.0, py::arg("canny_low") = 30.0, py::arg("canny_high") = 90.0,
            py::arg("min_segment_px") = 15, py::arg("max_distance_px") = 50.0, py::arg("min_contrast") = 5.0,
-           py::arg("colour") = true)
+           py::arg("colour") = true, py::arg("directions") = false)
       .def_property_readonly("pinhole", &EdgeExtractor::pinhole,
                              "the camera the outputs obey (the input camera without distortion)")
       .def_property_readonly("camera", &EdgeExtractor::camera)
@@ -111,10 +118,12 @@ void bind_tracking_parts(py::module_& m) {
         t["edges_ms"] = r.edges_ms;
         t["group_ms"] = r.group_ms;
         t["distance_ms"] = r.distance_ms;
+        t["direction_ms"] = r.direction_ms;
         t["total_ms"] = r.total_ms;
         py::dict d;
         d["edges"] = u8_to_numpy(r.edges);
         d["distance"] = f32_to_numpy(r.distance);
+        if (!r.direction.empty()) d["direction"] = f32_to_numpy(r.direction);
         d["grey"] = u8_to_numpy(r.grey);
         d["ok"] = r.ok;
         d["problem"] = r.problem;
@@ -126,7 +135,8 @@ void bind_tracking_parts(py::module_& m) {
       }, py::arg("image"),
          "image: uint8 (H, W, 3) RGB or (H, W) grey of the camera's size.\n"
          "Returns dict: edges (H, W) uint8 (255 on kept edges), distance (H, W) float32 pixels, grey (H, W) uint8 "
-         "undistorted, ok (False for an empty, blank or wrongly sized image: then distance is all max_distance_px), "
+         "undistorted, direction (H, W, 2) float32 unit tangent of the nearest edge ((0, 0): none; absent when "
+         "directions=False), ok (False for an empty, blank or wrongly sized image: then distance is all max_distance_px), "
          "problem (str), edge_pixels, segments, dropped_segments, timings (dict, ms).");
 
   m.def("fill_topology", [](const Arm& arm, py::object known, py::object predicted, py::object poses,

@@ -23,11 +23,12 @@ struct ClassifyPush {  // 32 bytes
   uint words; uint crease_count; uint pad1; uint pad2;
 };
 
-struct ScorePush {  // 64 bytes
+struct ScorePush {  // 80 bytes
   int width; int height; float fx; float fy;
   float cx; float cy; float skew; float spacing_px;
   float near_m; float inlier_px; float occlusion_margin; uint stride;
   int min_inliers; uint words; uint link; uint total_hyps;
+  float orientation_cos2; uint pad0; uint pad1; uint pad2;
 };
 
 #endif

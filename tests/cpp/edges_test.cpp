@@ -7,6 +7,8 @@
 #include <cstdio>
 
 #include <opencv2/imgproc.hpp>
+#include <random>
+#include <tuple>
 
 #include "engine_fixtures.h"
 #include "linktrack/error.h"
@@ -70,6 +72,44 @@ TEST(EdgeExtractor, DistanceIsExactEuclidean) {
   ASSERT_TRUE(edge_x == 319 || edge_x == 320) << edge_x;
   for (int d : {3, 17, 100})
     EXPECT_NEAR(r.distance.at<float>(240, edge_x - d), static_cast<float>(d), 0.05f) << d;
+}
+
+TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistanceStaysExact) {
+  // A bright square on a random-textured-free background: near its left and
+  // right sides the tangent is vertical, near its top and bottom horizontal.
+  std::mt19937 rng(test::test_seed());
+  cv::Mat im(480, 640, CV_8U, cv::Scalar(30));
+  im(cv::Rect(200, 140, 240, 200)).setTo(200);
+  for (int k = 0; k < 20; ++k) {  // and specks of clutter of random size, to give the transform some work
+    std::uniform_int_distribution<int> x(0, 600), y(0, 440), w(16, 40);
+    cv::rectangle(im, cv::Rect(x(rng), y(rng), w(rng), w(rng)), cv::Scalar(120), 2);
+  }
+  EdgeParams plain, with;
+  with.directions = true;
+  const EdgeResult a = EdgeExtractor(test::test_camera(), plain).process(im);
+  const EdgeResult b = EdgeExtractor(test::test_camera(), with).process(im);
+  ASSERT_TRUE(a.ok && b.ok);
+  EXPECT_TRUE(a.direction.empty());
+  ASSERT_EQ(b.direction.type(), CV_32FC2);
+  // Both transforms are exact: the new one with nearest pixels against OpenCV's precise one.
+  double worst = 0;
+  cv::minMaxLoc(cv::abs(a.distance - b.distance), nullptr, &worst);
+  EXPECT_LT(worst, 1e-3);
+  // Every pixel's tangent is a unit vector, or zero (no edges at all).
+  for (int y = 0; y < 480; y += 7)
+    for (int x = 0; x < 640; x += 7) {
+      const cv::Vec2f t = b.direction.at<cv::Vec2f>(y, x);
+      ASSERT_NEAR(std::hypot(t[0], t[1]), 1.0, 1e-4) << x << "," << y;
+    }
+  // Inside the square, 3 px from the middle of a side (no speck can be nearer):
+  // the side's direction.
+  auto tangent = [&](int x, int y) { return b.direction.at<cv::Vec2f>(y, x); };
+  for (const auto& [x, y, horizontal] : std::vector<std::tuple<int, int, bool>>{
+           {203, 240, false}, {436, 240, false}, {320, 143, true}, {320, 336, true}}) {
+    if (b.distance.at<float>(y, x) > 4.f) continue;  // a speck drawn over the side moved it
+    const cv::Vec2f t = tangent(x, y);
+    EXPECT_GT(std::abs(horizontal ? t[0] : t[1]), 0.99f) << x << "," << y;
+  }
 }
 
 TEST(EdgeExtractor, UnusableImagesAreReportedNotThrown) {

@@ -171,6 +171,20 @@ TEST(Engine, OwnSamplesScoreZeroAndShiftedScoreAboutThree) {
     r = engine.score(d3, {{T}});
     EXPECT_NEAR(r.mean_distance[0], 3.f, 0.35f);
     EXPECT_EQ(r.inliers[0], r.samples[0]);
+
+    // Oriented: edges running along the outline keep every sample an inlier;
+    // edges across it (turned 90 degrees) keep none.
+    cv::Mat along(cam.height(), cam.width(), CV_32FC2, cv::Scalar(0.f, 0.f)), across = along.clone();
+    for (const auto& q : tmpl) {
+      const int x = static_cast<int>(std::floor(q.px.x() + 0.5f)), y = static_cast<int>(std::floor(q.px.y() + 0.5f));
+      along.at<cv::Vec2f>(y, x) = cv::Vec2f(q.dir.x(), q.dir.y());
+      across.at<cv::Vec2f>(y, x) = cv::Vec2f(-q.dir.y(), q.dir.x());
+    }
+    r = engine.score(d0, {{T}}, nullptr, &along);
+    EXPECT_EQ(r.inliers[0], r.samples[0]);
+    r = engine.score(d0, {{T}}, nullptr, &across);
+    EXPECT_EQ(r.inliers[0], 0);
+    EXPECT_FLOAT_EQ(r.score[0], static_cast<float>(params.inlier_px));
   }
 }
 
@@ -224,27 +238,41 @@ TEST(EngineAgreement, DeviceMatchesReferenceOnRandomScenes) {
       for (int h = 0; h < n; ++h) hyps[l].push_back(test::perturb(rng, centre, spread_deg, spread_deg));
     }
     cv::Mat dist = test::distance_of_points(outline, cam.width(), cam.height(), rng, 40);
-    ScoreResult a = cpu.score(dist, hyps), b = dev.score(dist, hyps);
-    long long total = 0, diff_samples = 0, diff_inliers = 0, compared = 0;
-    int bad_mean = 0;
-    for (int l = 0; l < arm.num_links(); ++l)
-      for (size_t h = 0; h < hyps[l].size(); ++h) {
-        const size_t k = l * static_cast<size_t>(a.num_hypotheses) + h;
-        total += a.samples[k];
-        diff_samples += std::abs(a.samples[k] - b.samples[k]);
-        diff_inliers += std::abs(a.inliers[k] - b.inliers[k]);
-        if (a.samples[k] == b.samples[k] && a.inliers[k] == b.inliers[k]) {
-          ++compared;
-          if (std::abs(a.mean_distance[k] - b.mean_distance[k]) > 1e-3f) ++bad_mean;
+    // Edge directions: a smooth random field of unit tangents.
+    cv::Mat angle(cam.height() / 16, cam.width() / 16, CV_32F), dir(cam.height(), cam.width(), CV_32FC2);
+    cv::randu(angle, 0.0, 2.0 * M_PI);
+    cv::resize(angle, angle, dist.size(), 0, 0, cv::INTER_LINEAR);
+    dir.forEach<cv::Vec2f>([&](cv::Vec2f& t, const int* p) {
+      const float a = angle.at<float>(p[0], p[1]);
+      t = cv::Vec2f(std::cos(a), std::sin(a));
+    });
+    for (const bool oriented : {false, true}) {
+      SCOPED_TRACE(oriented ? "oriented" : "plain");
+      const cv::Mat* d = oriented ? &dir : nullptr;
+      ScoreResult a = cpu.score(dist, hyps, nullptr, d), b = dev.score(dist, hyps, nullptr, d);
+      long long total = 0, diff_samples = 0, diff_inliers = 0, compared = 0, inl = 0;
+      int bad_mean = 0;
+      for (int l = 0; l < arm.num_links(); ++l)
+        for (size_t h = 0; h < hyps[l].size(); ++h) {
+          const size_t k = l * static_cast<size_t>(a.num_hypotheses) + h;
+          total += a.samples[k];
+          inl += a.inliers[k];
+          diff_samples += std::abs(a.samples[k] - b.samples[k]);
+          diff_inliers += std::abs(a.inliers[k] - b.inliers[k]);
+          if (a.samples[k] == b.samples[k] && a.inliers[k] == b.inliers[k]) {
+            ++compared;
+            if (std::abs(a.mean_distance[k] - b.mean_distance[k]) > 1e-3f) ++bad_mean;
+          }
         }
-      }
-    ASSERT_GT(total, 5000);
-    EXPECT_LE(diff_samples, total / 1000) << "samples differ: " << diff_samples << " of " << total;
-    EXPECT_LE(diff_inliers, total / 1000) << "inliers differ: " << diff_inliers << " of " << total;
-    EXPECT_LE(bad_mean, compared / 1000) << "mean distances off by > 1e-3 px";
-    int best_diff = 0;
-    for (int l = 0; l < arm.num_links(); ++l) best_diff += a.best[l] != b.best[l];
-    EXPECT_LE(best_diff, 1) << "best templates differ";
+      ASSERT_GT(total, 5000);
+      if (oriented) EXPECT_GT(inl, total / 20) << "the orientation test should keep some inliers";
+      EXPECT_LE(diff_samples, total / 1000) << "samples differ: " << diff_samples << " of " << total;
+      EXPECT_LE(diff_inliers, total / 1000) << "inliers differ: " << diff_inliers << " of " << total;
+      EXPECT_LE(bad_mean, compared / 1000) << "mean distances off by > 1e-3 px";
+      int best_diff = 0;
+      for (int l = 0; l < arm.num_links(); ++l) best_diff += a.best[l] != b.best[l];
+      EXPECT_LE(best_diff, 1) << "best templates differ";
+    }
   }
 }
 
@@ -280,10 +308,10 @@ TEST(ContourBounds, CertainSegmentsKeepTheirClassAtEveryHypothesis) {
   uint32_t far_shorts = 0;
   for (int trial = 0; trial < 12; ++trial) {
     const float spacing = 2.0f + trial % 3;
-    const Mesh mesh = test::random_mesh(rng);
+    const bool far = trial % 4 == 1;  // a fine sphere 1-2.4 m away: many segments under the spacing
+    const Mesh mesh = far ? test::uv_sphere(0.04f, 24, 48) : test::random_mesh(rng);
     const ContourTable table = pack_contour_table(mesh, 35.0);
     Pose centre = test::random_pose_in_view(rng);
-    const bool far = trial % 4 == 1;  // 1-2.4 m away: many segments under the spacing
     if (far) centre.translation() *= 4.0;
     const double spread_deg = std::vector<double>{0.0, 1.0, 5.0, 40.0}[trial % 4];
     std::vector<PoseF> hyps;

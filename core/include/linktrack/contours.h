@@ -29,6 +29,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -119,6 +120,20 @@ inline bool segment_is_contour(const PackedSegment& s, const std::array<float, 3
   return (s.v1 & kSegmentCrease) ? (f0 || f1) : (f0 != f1);
 }
 
+// Oriented matching: a sample whose contour runs along (du, dv) agrees with
+// an edge of unit tangent (tx, ty) when the angle between them is within the
+// tolerance, (t . d)^2 >= cos^2 |d|^2 (no square root; the sign of the
+// direction does not matter). Both scoring paths evaluate this expression.
+inline bool along_edge(float tx, float ty, float du, float dv, float cos2) {
+  const float p = tx * du + ty * dv;
+  const float q = du * du + dv * dv;
+  return p * p >= cos2 * q;
+}
+inline float orientation_cos2(double tolerance_deg) {
+  const double c = std::cos(tolerance_deg * 3.14159265358979323846 / 180.0);
+  return tolerance_deg >= 90.0 ? 0.f : static_cast<float>(c * c);
+}
+
 // One sample of a template.
 struct ContourSample {
   Eigen::Vector2f px;     // pixel (0,0 = centre of the top-left pixel)
@@ -127,7 +142,8 @@ struct ContourSample {
   float depth;            // its camera-frame z, metres
 };
 
-// Calls emit(u, v, depth) for each sample, in order; also fills `out` with
+// Calls emit(u, v, depth, du, dv) for each sample, in order, (du, dv) the
+// direction of its contour (the segment, or a run's chord); also fills `out` with
 // full samples when it is not null. The single CPU implementation of the
 // sampling rule: scoring and template export both go through it.
 template <class Emit>
@@ -136,12 +152,15 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
 
 // A template's samples against a distance image at their nearest pixels, as
 // the engine scores them: `count` samples inside the image, `inliers` within
-// inlier_px, `score` the mean of min(d, inlier_px) (inlier_px when count is 0).
+// inlier_px (and along the edge when a direction image is given),
+// `score` the mean of min(d, inlier_px) over the samples, outliers counting
+// inlier_px (inlier_px when count is 0).
 struct ChamferScore {
   double score = 0;
   int inliers = 0, count = 0;
 };
-ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px);
+ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
+                               const cv::Mat* direction = nullptr, float orientation_cos2 = 0.f);
 // How many samples fall on a pixel of a width x height image.
 int samples_inside(const std::vector<ContourSample>& samples, int width, int height);
 

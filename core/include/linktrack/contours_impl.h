@@ -40,7 +40,7 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
   const std::array<float, 3> c = camera_centre(T);
 
   auto put = [&](float u, float v, float z, float du, float dv, const Eigen::Vector3f& model) {
-    emit(u, v, z);
+    emit(u, v, z, du, dv);
     if (out) {
       const float len = std::sqrt(du * du + dv * dv);
       Eigen::Vector2f dir = len > 0.f ? Eigen::Vector2f(du / len, dv / len) : Eigen::Vector2f(1.f, 0.f);

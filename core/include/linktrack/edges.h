@@ -10,7 +10,11 @@
 //             OpenCV's line segment detector took ~28 ms a frame here;
 //   distance  the distance transform of the kept edges (pixels, exact
 //             Euclidean), clamped at max_distance_px: what the template
-//             engine scores against.
+//             engine scores against;
+//   direction the unit tangent of the nearest kept edge at every pixel, so
+//             the engine can require a sample's contour to run along the
+//             edge it lands near (oriented chamfer: over texture, most
+//             pixels are near some edge, few near one of the right direction).
 //
 //   EdgeExtractor edges(sequence.camera());
 //   EdgeResult r = edges.process(sequence.image(t));  // BGR or grey
@@ -45,18 +49,20 @@ struct EdgeParams {
   // Colour images: Canny on the strongest channel's gradient at each pixel
   // rather than on grey (edges between colours of equal brightness).
   bool colour = true;
+  bool directions = false;  // compute `direction` (about 2 ms more at 640x480)
 };
 
 struct EdgeResult {
   cv::Mat grey;        // CV_8U undistorted grey image (camera size; zeros when the input was unusable)
   cv::Mat edges;       // CV_8U, 255 on kept edge pixels
   cv::Mat distance;    // CV_32F distance (pixels) to the nearest kept edge pixel, camera size
+  cv::Mat direction;   // CV_32FC2 unit tangent of the nearest kept edge pixel ((0, 0): none); empty when off
   bool ok = false;     // false: empty, blank, wrong size or type (then distance is all max_distance_px)
   std::string problem; // why not ok
   int edge_pixels = 0;      // kept edge pixels
   int segments = 0;         // kept chains
   int dropped_segments = 0; // chains dropped as shorter than min_segment_px
-  double undistort_ms = 0, edges_ms = 0, group_ms = 0, distance_ms = 0, total_ms = 0;
+  double undistort_ms = 0, edges_ms = 0, group_ms = 0, distance_ms = 0, direction_ms = 0, total_ms = 0;
 };
 
 class EdgeExtractor {

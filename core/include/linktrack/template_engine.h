@@ -38,6 +38,11 @@ struct EngineParams {
   // when the depth image of the arm at its predicted poses shows another link
   // in front of it by more than this margin.
   double occlusion_margin_m = 0.004;
+  // Oriented matching (beyond the patent): with an edge-direction image, a
+  // sample is an inlier only when its contour runs within this angle of the
+  // nearest edge's tangent (along_edge() in contours.h). Over texture most
+  // pixels are near some edge, few near one of the right direction.
+  double orientation_deg = 30.0;
   int threads = 0;  // CPU reference: worker threads (0 = all cores)
 };
 
@@ -81,9 +86,10 @@ class TemplateEngine {
   // distance: CV_32F image of the camera's size, pixels. hypotheses[link]:
   // that link's T_cam_link hypotheses (each link needs at least one).
   // occlusion: optional depth/label image of the arm at its predicted poses
-  // (render_occlusion).
+  // (render_occlusion). direction: optional CV_32FC2 unit tangent of the
+  // nearest edge per pixel (EdgeResult::direction) for oriented matching.
   ScoreResult score(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
-                    const OcclusionImage* occlusion = nullptr);
+                    const OcclusionImage* occlusion = nullptr, const cv::Mat* direction = nullptr);
 
   // The depth and link-label image of the whole arm at T_cam_link per link,
   // rendered on the engine's GPU (by the C++ renderer for "cpu" and for CPU
@@ -100,7 +106,7 @@ class TemplateEngine {
 
  private:
   void check_inputs(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
-                    const OcclusionImage* occlusion) const;
+                    const OcclusionImage* occlusion, const cv::Mat* direction) const;
 
   Camera camera_;
   EngineParams params_;

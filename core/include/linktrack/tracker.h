@@ -69,8 +69,15 @@ inline RefineParams tracker_refine_defaults() {
 // nothing).
 struct TrackerConfig {
   std::string device;  // "" = default Vulkan device, a device name, or "cpu"
-  EdgeParams edges;
-  EngineParams engine;
+  EdgeParams edges;  // directions are computed when engine.orientation_deg < 90
+  // Oriented matching is off by default here (90): on the sequences measured
+  // so far the loop's thresholds and its chain fit, set for the plain score,
+  // lost more than the sharper grid search gained (see the README).
+  EngineParams engine = [] {
+    EngineParams p;
+    p.orientation_deg = 90.0;
+    return p;
+  }();
   ViewpointGrid grid{3, 3, 2.0, Pivot::MeshCentre};           // the per-frame search
   ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
   // Prediction: "velocity" extrapolates each link's last motion (damped),
@@ -173,6 +180,8 @@ class Tracker {
              const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
              std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out, const OcclusionImage* occ);
 
+  // A template's truncated chamfer score, oriented as the engine's when asked (and the edges have directions).
+  ChamferScore chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges, bool oriented) const;
   // Re-detection (see TrackerConfig::redetect); true when a link was moved.
   bool redetect(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
                 std::vector<Pose>& poses);

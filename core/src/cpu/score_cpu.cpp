@@ -20,7 +20,8 @@ TemplateCounts score_one(const ContourTable& table, const PoseF& T, const Scorin
   const float* dt = in.distance->ptr<float>();
   const float* occ_depth = in.occlusion ? in.occlusion->depth.ptr<float>() : nullptr;
   const int* occ_label = in.occlusion ? in.occlusion->label.ptr<int>() : nullptr;
-  auto emit = [&](float u, float v, float z) {
+  const cv::Vec2f* dir = in.direction ? in.direction->ptr<cv::Vec2f>() : nullptr;
+  auto emit = [&](float u, float v, float z, float du, float dv) {
     if (!(u >= -0.5f && u < static_cast<float>(W) - 0.5f && v >= -0.5f && v < static_cast<float>(H) - 0.5f)) return;
     const int x = std::min(W - 1, static_cast<int>(std::floor(u + 0.5f)));
     const int y = std::min(H - 1, static_cast<int>(std::floor(v + 0.5f)));
@@ -31,7 +32,7 @@ TemplateCounts score_one(const ContourTable& table, const PoseF& T, const Scorin
     }
     ++c.samples;
     const float d = dt[idx];
-    if (d <= in.inlier_px) {
+    if (d <= in.inlier_px && (!dir || along_edge(dir[idx][0], dir[idx][1], du, dv, in.orientation_cos2))) {
       ++c.inliers;
       c.sum += d;
     }

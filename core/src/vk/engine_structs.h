@@ -34,7 +34,9 @@ struct ScorePushGpu {
   uint32_t stride;
   int32_t min_inliers;
   uint32_t words, link, total_hyps;
+  float orientation_cos2;
+  uint32_t pad0, pad1, pad2;
 };
-static_assert(sizeof(ScorePushGpu) == 64, "ScorePush must match GLSL");
+static_assert(sizeof(ScorePushGpu) == 80, "ScorePush must match GLSL");
 
 }  // namespace linktrack::vk

@@ -101,11 +101,15 @@ class VulkanBackend : public ScoringBackend {
     const std::vector<B> score_bindings = {B::UniformTexelBuffer, B::UniformTexelBuffer, B::UniformTexelBuffer,
                                            B::StorageBuffer,      B::UniformTexelBuffer, B::UniformTexelBuffer,
                                            B::UniformTexelBuffer, B::UniformTexelBuffer, B::StorageBuffer,
-                                           B::StorageTexelBuffer, B::StorageTexelBuffer, B::UniformTexelBuffer};
-    for (uint32_t occ = 0; occ < 2; ++occ)
-      score_[occ] = vk::ComputePipeline(ctx_, kEngineScoreSpv, sizeof kEngineScoreSpv, score_bindings,
-                                        sizeof(vk::ScorePushGpu), occ ? "engine_score (occlusion)" : "engine_score",
-                                        {{0, occ}, {1, wg_}});
+                                           B::StorageTexelBuffer, B::StorageTexelBuffer, B::UniformTexelBuffer,
+                                           B::UniformTexelBuffer};
+    // Variants: occlusion test (bit 0) and orientation test (bit 1) compiled in or out.
+    for (uint32_t v = 0; v < 4; ++v)
+      score_[v] = vk::ComputePipeline(ctx_, kEngineScoreSpv, sizeof kEngineScoreSpv, score_bindings,
+                                      sizeof(vk::ScorePushGpu),
+                                      std::string("engine_score") + (v & 1 ? " (occlusion)" : "") +
+                                          (v & 2 ? " (orientation)" : ""),
+                                      {{0, v & 1}, {1, wg_}, {2, (v >> 1) & 1}});
     best_ = vk::ComputePipeline(ctx_, kEngineBestSpv, sizeof kEngineBestSpv, 3, sizeof(vk::ScorePushGpu),
                                 "engine_best");
     for (auto& p : score_) {
@@ -116,6 +120,7 @@ class VulkanBackend : public ScoringBackend {
     dummy_ = vk::Buffer(ctx_, 16);
     dummy_view_f_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SFLOAT);
     dummy_view_i_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SINT);
+    dummy_view_rg_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32G32_SFLOAT);
     cmd_ = vk::CommandBuffer(ctx_);
   }
 
@@ -193,11 +198,16 @@ class VulkanBackend : public ScoringBackend {
       occ_depth_.copy_from_cpu(in.occlusion->depth.ptr<float>(), image_bytes);
       occ_label_.copy_from_cpu(in.occlusion->label.ptr<int>(), image_bytes);
     }
+    const bool orient = in.direction != nullptr;
+    if (orient) {
+      reserve_view(direction_, direction_view_, 2 * image_bytes, VK_FORMAT_R32G32_SFLOAT);
+      direction_.copy_from_cpu(in.direction->ptr<float>(), 2 * image_bytes);
+    }
     out.timings.upload_ms = ms_since(t_start);
 
     // --- dispatch: classification per chunk, scoring per link, each link's best; one submission
     const auto t_dispatch = Clock::now();
-    vk::ComputePipeline& score = score_[occ ? 1 : 0];
+    vk::ComputePipeline& score = score_[(occ ? 1 : 0) + (orient ? 2 : 0)];
     classify_.bind(0, planes_, kChunkBytes);
     classify_.bind(1, poses_view_);
     classify_.bind(2, class_bits_view_);
@@ -206,6 +216,7 @@ class VulkanBackend : public ScoringBackend {
     score.bind(5, distance_view_);
     score.bind(6, occ ? occ_depth_view_ : dummy_view_f_);
     score.bind(7, occ ? occ_label_view_ : dummy_view_i_);
+    score.bind(12, orient ? direction_view_ : dummy_view_rg_);
     score.bind(8, results_);
     score.bind(9, class_bits_view_);
     score.bind(10, scratch_view_);
@@ -229,6 +240,7 @@ class VulkanBackend : public ScoringBackend {
     pc.min_inliers = in.min_inliers;
     pc.words = max_words_;
     pc.total_hyps = n_hyp;
+    pc.orientation_cos2 = in.orientation_cos2;
     cmd_.begin();
     for (uint32_t l = 0; l < n_links; ++l) {
       const uint32_t groups = (info[l].hyp_count + wg_ - 1) / wg_;
@@ -281,10 +293,11 @@ class VulkanBackend : public ScoringBackend {
   uint32_t wg_ = 8;  // workgroup size of engine_classify and engine_score
   vk::Buffer verts_, segs_, adj_, planes_;
   vk::BufferView verts_view_, segs_view_, adj_view_;
-  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, class_bits_, scratch_, bounds_, dummy_;
-  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, class_bits_view_, scratch_view_, bounds_view_;
-  vk::BufferView dummy_view_f_, dummy_view_i_;
-  vk::ComputePipeline classify_, score_[2], best_;
+  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, class_bits_, scratch_, bounds_, direction_, dummy_;
+  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, class_bits_view_, scratch_view_, bounds_view_,
+      direction_view_;
+  vk::BufferView dummy_view_f_, dummy_view_i_, dummy_view_rg_;
+  vk::ComputePipeline classify_, score_[4], best_;
   vk::CommandBuffer cmd_;
   std::vector<vk::TemplateResultGpu> results_host_;
 };

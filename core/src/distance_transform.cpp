@@ -1,0 +1,86 @@
+#include "distance_transform.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace linktrack::detail {
+
+void edge_distance_transform(const cv::Mat& edges, float max_distance, cv::Mat& distance, cv::Mat& nearest) {
+  CV_Assert(edges.type() == CV_8U);
+  const int W = edges.cols, H = edges.rows;
+  constexpr int kNone = std::numeric_limits<int>::max();
+  // Down each column (a band of columns at a time, row by row, for the
+  // cache): squared distance to the nearest edge pixel in it, and its row.
+  std::vector<int> g(static_cast<size_t>(W) * H), row_of(static_cast<size_t>(W) * H);
+  cv::parallel_for_(cv::Range(0, (W + 63) / 64), [&](const cv::Range& bands) {
+    for (int band = bands.start; band < bands.end; ++band) {
+      const int x0 = band * 64, x1 = std::min(W, x0 + 64);
+      int last[64];
+      std::fill(last, last + 64, -1);
+      for (int y = 0; y < H; ++y) {
+        const uchar* e = edges.ptr<uchar>(y);
+        int* r = &row_of[static_cast<size_t>(y) * W];
+        for (int x = x0; x < x1; ++x) {
+          if (e[x]) last[x - x0] = y;
+          r[x] = last[x - x0];
+        }
+      }
+      std::fill(last, last + 64, -1);
+      for (int y = H - 1; y >= 0; --y) {
+        const uchar* e = edges.ptr<uchar>(y);
+        int* r = &row_of[static_cast<size_t>(y) * W];
+        int* gy = &g[static_cast<size_t>(y) * W];
+        for (int x = x0; x < x1; ++x) {
+          int& below = last[x - x0];
+          if (e[x]) below = y;
+          int best = r[x];
+          if (below >= 0 && (best < 0 || below - y < y - best)) best = below;
+          r[x] = best;
+          gy[x] = best < 0 ? kNone : (y - best) * (y - best);
+        }
+      }
+    }
+  });
+  // Along each row: the lower envelope of the parabolas (x - q)^2 + g(q).
+  distance.create(H, W, CV_32F);
+  nearest.create(H, W, CV_32S);
+  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+    std::vector<int> v(W);
+    std::vector<float> z(W + 1), h(W);  // h: g(q) + q^2
+    for (int y = rows.start; y < rows.end; ++y) {
+      const int* gy = &g[static_cast<size_t>(y) * W];
+      float* out = distance.ptr<float>(y);
+      int* near = nearest.ptr<int>(y);
+      int k = -1;
+      for (int q = 0; q < W; ++q) {
+        if (gy[q] == kNone) continue;
+        h[q] = static_cast<float>(gy[q] + q * q);
+        float s = -std::numeric_limits<float>::infinity();
+        while (k >= 0) {
+          const int p = v[k];
+          s = (h[q] - h[p]) / static_cast<float>(2 * (q - p));
+          if (s > z[k]) break;
+          --k;
+        }
+        ++k;
+        v[k] = q;
+        z[k] = k == 0 ? -std::numeric_limits<float>::infinity() : s;
+        z[k + 1] = std::numeric_limits<float>::infinity();
+      }
+      if (k < 0) {  // no column has an edge pixel: the image has none
+        for (int x = 0; x < W; ++x) out[x] = max_distance, near[x] = -1;
+        continue;
+      }
+      for (int x = 0, j = 0; x < W; ++x) {
+        while (z[j + 1] < x) ++j;
+        const int q = v[j];
+        out[x] = std::min(max_distance, std::sqrt(static_cast<float>((x - q) * (x - q) + gy[q])));
+        near[x] = row_of[static_cast<size_t>(y) * W + q] * W + q;
+      }
+    }
+  });
+}
+
+}  // namespace linktrack::detail

@@ -1,0 +1,17 @@
+// Internal: the exact Euclidean distance transform of an edge image, with
+// each pixel's nearest edge pixel (Felzenszwalb & Huttenlocher's lower
+// envelope of parabolas, row by row after an exact pass down each column).
+// OpenCV's precise transform gives no nearest pixel and its labelled one is
+// approximate and took 10 ms at 640x480; this gives both in one go.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+namespace linktrack::detail {
+
+// edges: CV_8U, non-zero on edge pixels. distance: CV_32F, pixels, clamped at
+// max_distance. nearest: CV_32S, y * cols + x of the nearest edge pixel, -1
+// when the image has none.
+void edge_distance_transform(const cv::Mat& edges, float max_distance, cv::Mat& distance, cv::Mat& nearest);
+
+}  // namespace linktrack::detail
