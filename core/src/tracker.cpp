@@ -138,7 +138,16 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     const bool bad = sc.score > config_.redetect_score_px || sc.inliers < config_.min_inlier_ratio * sc.count;
     if (!(returning || (in_view && bad))) continue;
     candidate[l] = any = true;
-    hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
+    const Link& link = arm_.links()[l];
+    if (returning && parent >= 0 && config_.return_cone_step_deg > 0) {
+      // Its guess may be far off: every bend its joint allows, from the parent in hand.
+      const Eigen::Vector3d parent_axis = (T_cam_world * poses[parent]).linear() * arm_.links()[parent].axis();
+      hyps[l] = joint_cone_hypotheses(T, link.proximal, link.axis(), parent_axis,
+                                      arm_.joints()[arm_.parent_joint(l)].max_bend_deg,
+                                      config_.return_cone_step_deg, config_.return_cone_azimuths);
+    } else {
+      hyps[l] = viewpoint_hypotheses(T, grid_pivot(link, config_.redetect_grid.pivot), config_.redetect_grid);
+    }
   }
   if (!any) return false;
   ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges));

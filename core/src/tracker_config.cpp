@@ -155,6 +155,8 @@ Fields config_fields(TrackerConfig& c) {
       .add("redetect", c.redetect)
       .nest("redetect_grid", grid_fields(c.redetect_grid))
       .add("redetect_score_px", c.redetect_score_px)
+      .add("return_cone_step_deg", c.return_cone_step_deg)
+      .add("return_cone_azimuths", c.return_cone_azimuths)
       .add("redetect_margin_px", c.redetect_margin_px)
       .nest("chain", std::move(chain))
       .nest("align", std::move(align))
@@ -176,6 +178,8 @@ void validate(const TrackerConfig& c, const std::string& where) {
     throw FormatError(where + ".alignment: expected \"chain\", \"links\" or \"none\", found \"" + c.alignment + "\"");
   if (c.refine_rounds < 0) throw FormatError(where + ".refine_rounds: must be >= 0");
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
+  if (!(c.return_cone_step_deg >= 0) || c.return_cone_azimuths < 1)
+    throw FormatError(where + ".return_cone_step_deg must be >= 0 and return_cone_azimuths >= 1");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
     throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }

@@ -108,6 +108,13 @@ struct TrackerConfig {
   bool redetect = true;
   ViewpointGrid redetect_grid{6, 6, 4.0, Pivot::Proximal};
   double redetect_score_px = 3.0;
+  // When > 0, a link coming back into view is searched over every bend its
+  // joint allows (rings this many degrees apart, at return_cone_azimuths
+  // directions) rather than on the redetect grid about its guessed pose.
+  // Off by default: it re-acquires the sample's link5 where the grid does
+  // not, but over 15 sequences it tracked 59.3 % against 60.7 %.
+  double return_cone_step_deg = 0.0;
+  int return_cone_azimuths = 12;
   double redetect_margin_px = 0.5;
   bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
   // The chain fit starts from the grid's best rotations of tracked links
