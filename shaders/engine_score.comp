@@ -86,8 +86,11 @@ vec4 project_point(vec3 p) {
   precise float y = r[3] * p.x + r[4] * p.y + r[5] * p.z + t1;
   precise float z = r[6] * p.x + r[7] * p.y + r[8] * p.z + t2;
   if (z < pc.near_m) return vec4(0.0, 0.0, z, 0.0);
-  precise float u = pc.fx * (x / z) + pc.skew * (y / z) + pc.cx;
-  precise float v = pc.fy * (y / z) + pc.cy;
+  precise float iz = 1.0 / z;
+  precise float xn = x * iz;
+  precise float yn = y * iz;
+  precise float u = pc.fx * xn + pc.skew * yn + pc.cx;
+  precise float v = pc.fy * yn + pc.cy;
   return vec4(u, v, z, 1.0);
 }
 

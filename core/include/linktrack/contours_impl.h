@@ -21,7 +21,8 @@ inline Projected project_point(const float* r, const float* t, const float* p, c
   const float y = r[3] * p[0] + r[4] * p[1] + r[5] * p[2] + t[1];
   const float z = r[6] * p[0] + r[7] * p[1] + r[8] * p[2] + t[2];
   if (z < near_m) return {0.f, 0.f, z, false};
-  return {cam.fx * (x / z) + cam.skew * (y / z) + cam.cx, cam.fy * (y / z) + cam.cy, z, true};
+  const float xn = x * (1.f / z), yn = y * (1.f / z);  // one division (the kernel's costliest step)
+  return {cam.fx * xn + cam.skew * yn + cam.cx, cam.fy * yn + cam.cy, z, true};
 }
 
 inline bool test_bit(const std::vector<uint32_t>& b, uint32_t i) { return (b[i >> 5] >> (i & 31u)) & 1u; }
