@@ -151,8 +151,9 @@ void main() {
       bool visible = a.w != 0.0 && b.w != 0.0;
       shorts |= visible && len < s ? 1u << k : 0u;
       int n = visible && len >= s ? int(floor(len / s)) : 0;
+      precise float step = 1.0 / float(n);
       for (int m = 0; m < n; ++m) {
-        precise float tk = (float(m) + 0.5) / float(n);
+        precise float tk = (float(m) + 0.5) * step;
         precise float t3 = tk * a.z / (tk * a.z + (1.0 - tk) * b.z);
         precise float z = a.z + t3 * (b.z - a.z);
         precise float u = a.x + tk * du;

@@ -65,8 +65,9 @@ void sample_contours(const ContourTable& table, const PoseF& T, const PinholeF& 
       continue;
     }
     const int k_n = static_cast<int>(std::floor(len / spacing_px));
+    const float step = 1.f / static_cast<float>(k_n);
     for (int k = 0; k < k_n; ++k) {
-      const float tk = (static_cast<float>(k) + 0.5f) / static_cast<float>(k_n);
+      const float tk = (static_cast<float>(k) + 0.5f) * step;
       // Image fraction tk -> fraction along the 3D segment (perspective).
       const float t3 = tk * a.z / (tk * a.z + (1.f - tk) * b.z);
       const float z = a.z + t3 * (b.z - a.z);
