@@ -75,14 +75,19 @@ TEST(EdgeExtractor, DistanceIsExactEuclidean) {
 }
 
 TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistanceStaysExact) {
-  // A bright square on a random-textured-free background: near its left and
-  // right sides the tangent is vertical, near its top and bottom horizontal.
+  // A bright square: near its left and right sides the tangent is vertical,
+  // near its top and bottom horizontal.
   std::mt19937 rng(test::test_seed());
   cv::Mat im(480, 640, CV_8U, cv::Scalar(30));
   im(cv::Rect(200, 140, 240, 200)).setTo(200);
-  for (int k = 0; k < 20; ++k) {  // and specks of clutter of random size, to give the transform some work
+  // Boxes of clutter of random size around it (not within 20 px of it), to give the transform some work.
+  const cv::Rect keep_out(180, 120, 280, 240);
+  for (int k = 0; k < 20;) {
     std::uniform_int_distribution<int> x(0, 600), y(0, 440), w(16, 40);
-    cv::rectangle(im, cv::Rect(x(rng), y(rng), w(rng), w(rng)), cv::Scalar(120), 2);
+    const cv::Rect box(x(rng), y(rng), w(rng), w(rng));
+    if ((box & keep_out).area() > 0) continue;
+    cv::rectangle(im, box, cv::Scalar(120), 2);
+    ++k;
   }
   EdgeParams plain, with;
   with.directions = true;
@@ -101,12 +106,11 @@ TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistanceStaysExact) {
       const cv::Vec2f t = b.direction.at<cv::Vec2f>(y, x);
       ASSERT_NEAR(std::hypot(t[0], t[1]), 1.0, 1e-4) << x << "," << y;
     }
-  // Inside the square, 3 px from the middle of a side (no speck can be nearer):
-  // the side's direction.
+  // Inside the square, 3 px from the middle of a side: the side's direction.
   auto tangent = [&](int x, int y) { return b.direction.at<cv::Vec2f>(y, x); };
   for (const auto& [x, y, horizontal] : std::vector<std::tuple<int, int, bool>>{
            {203, 240, false}, {436, 240, false}, {320, 143, true}, {320, 336, true}}) {
-    if (b.distance.at<float>(y, x) > 4.f) continue;  // a speck drawn over the side moved it
+    ASSERT_LE(b.distance.at<float>(y, x), 4.f) << x << "," << y;
     const cv::Vec2f t = tangent(x, y);
     EXPECT_GT(std::abs(horizontal ? t[0] : t[1]), 0.99f) << x << "," << y;
   }
