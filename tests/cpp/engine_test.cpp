@@ -369,7 +369,8 @@ TEST(Viewpoints, JointConeCoversEveryAllowedBendAboutTheProximalPoint) {
   for (const Pose& h : H) {
     EXPECT_LT((h * proximal - T * proximal).norm(), 1e-12);  // turned about the joint
     const Eigen::Vector3d a = h.linear() * axis;
-    leans.push_back(std::acos(std::clamp(a.dot(parent_axis.normalized()), -1.0, 1.0)) * 180 / M_PI);
+    const Eigen::Vector3d c = parent_axis.normalized();
+    leans.push_back(std::atan2(a.cross(c).norm(), a.dot(c)) * 180 / M_PI);  // atan2: exact near 0
   }
   EXPECT_NEAR(leans[0], 0.0, 1e-6);
   for (size_t i = 1; i < H.size(); ++i) EXPECT_NEAR(leans[i], 5.0 * (1 + (i - 1) / 12), 1e-6) << i;
