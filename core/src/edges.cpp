@@ -223,21 +223,23 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     cv::Sobel(smooth, dy3, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
     dx.create(smooth.size(), CV_16SC1);
     dy.create(smooth.size(), CV_16SC1);
-    for (int y = 0; y < smooth.rows; ++y) {
-      const cv::Vec3s* ax = dx3.ptr<cv::Vec3s>(y);
-      const cv::Vec3s* ay = dy3.ptr<cv::Vec3s>(y);
-      short* ox = dx.ptr<short>(y);
-      short* oy = dy.ptr<short>(y);
-      for (int x = 0; x < smooth.cols; ++x) {
-        int best = 0, best_m = -1;
-        for (int c = 0; c < 3; ++c) {
-          const int m = ax[x][c] * ax[x][c] + ay[x][c] * ay[x][c];
-          if (m > best_m) best_m = m, best = c;
+    cv::parallel_for_(cv::Range(0, smooth.rows), [&](const cv::Range& rows) {
+      for (int y = rows.start; y < rows.end; ++y) {
+        const cv::Vec3s* ax = dx3.ptr<cv::Vec3s>(y);
+        const cv::Vec3s* ay = dy3.ptr<cv::Vec3s>(y);
+        short* ox = dx.ptr<short>(y);
+        short* oy = dy.ptr<short>(y);
+        for (int x = 0; x < smooth.cols; ++x) {
+          int best = 0, best_m = -1;
+          for (int c = 0; c < 3; ++c) {
+            const int m = ax[x][c] * ax[x][c] + ay[x][c] * ay[x][c];
+            if (m > best_m) best_m = m, best = c;
+          }
+          ox[x] = ax[x][best];
+          oy[x] = ay[x][best];
         }
-        ox[x] = ax[x][best];
-        oy[x] = ay[x][best];
       }
-    }
+    });
   }
   // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
   cv::Mat canny;
