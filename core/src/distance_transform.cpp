@@ -7,13 +7,21 @@
 
 namespace linktrack::detail {
 
-void edge_distance_transform(const cv::Mat& edges, float max_distance, cv::Mat& distance, cv::Mat& nearest) {
-  CV_Assert(edges.type() == CV_8U);
+void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat& at_edges, cv::Mat& distance,
+                             cv::Mat& nearest) {
+  CV_Assert(edges.type() == CV_8U && at_edges.type() == CV_32FC2 && at_edges.size() == edges.size() &&
+            at_edges.isContinuous());
   const int W = edges.cols, H = edges.rows;
   constexpr int kNone = std::numeric_limits<int>::max();
   // Down each column (a band of columns at a time, row by row, for the
   // cache): squared distance to the nearest edge pixel in it, and its row.
-  std::vector<int> g(static_cast<size_t>(W) * H), row_of(static_cast<size_t>(W) * H);
+  // Kept between calls: fresh pages for every frame cost more than the transform.
+  // (References: the workers below must see this thread's buffers, not their own.)
+  thread_local std::vector<int> g_kept, row_of_kept;
+  std::vector<int>& g = g_kept;
+  std::vector<int>& row_of = row_of_kept;
+  g.resize(static_cast<size_t>(W) * H);
+  row_of.resize(static_cast<size_t>(W) * H);
   cv::parallel_for_(cv::Range(0, (W + 63) / 64), [&](const cv::Range& bands) {
     for (int band = bands.start; band < bands.end; ++band) {
       const int x0 = band * 64, x1 = std::min(W, x0 + 64);
@@ -45,14 +53,15 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, cv::Mat& 
   });
   // Along each row: the lower envelope of the parabolas (x - q)^2 + g(q).
   distance.create(H, W, CV_32F);
-  nearest.create(H, W, CV_32S);
+  nearest.create(H, W, CV_32FC2);
+  const cv::Vec2f* value = at_edges.ptr<cv::Vec2f>();
   cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
     std::vector<int> v(W);
     std::vector<float> z(W + 1), h(W);  // h: g(q) + q^2
     for (int y = rows.start; y < rows.end; ++y) {
       const int* gy = &g[static_cast<size_t>(y) * W];
       float* out = distance.ptr<float>(y);
-      int* near = nearest.ptr<int>(y);
+      cv::Vec2f* near = nearest.ptr<cv::Vec2f>(y);
       int k = -1;
       for (int q = 0; q < W; ++q) {
         if (gy[q] == kNone) continue;
@@ -70,14 +79,14 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, cv::Mat& 
         z[k + 1] = std::numeric_limits<float>::infinity();
       }
       if (k < 0) {  // no column has an edge pixel: the image has none
-        for (int x = 0; x < W; ++x) out[x] = max_distance, near[x] = -1;
+        for (int x = 0; x < W; ++x) out[x] = max_distance, near[x] = cv::Vec2f(0.f, 0.f);
         continue;
       }
       for (int x = 0, j = 0; x < W; ++x) {
         while (z[j + 1] < x) ++j;
         const int q = v[j];
         out[x] = std::min(max_distance, std::sqrt(static_cast<float>((x - q) * (x - q) + gy[q])));
-        near[x] = row_of[static_cast<size_t>(y) * W + q] * W + q;
+        near[x] = value[static_cast<size_t>(row_of[static_cast<size_t>(y) * W + q]) * W + q];
       }
     }
   });

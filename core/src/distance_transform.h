@@ -1,8 +1,9 @@
-// Internal: the exact Euclidean distance transform of an edge image, with
-// each pixel's nearest edge pixel (Felzenszwalb & Huttenlocher's lower
-// envelope of parabolas, row by row after an exact pass down each column).
-// OpenCV's precise transform gives no nearest pixel and its labelled one is
-// approximate and took 10 ms at 640x480; this gives both in one go.
+// Internal: the exact Euclidean distance transform of an edge image, with a
+// value carried from each pixel's nearest edge pixel (Felzenszwalb &
+// Huttenlocher's lower envelope of parabolas, row by row after an exact pass
+// down each column). OpenCV's precise transform gives no nearest pixel and
+// its labelled one is approximate and took 10 ms at 640x480; this gives both
+// in one go.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -10,8 +11,10 @@
 namespace linktrack::detail {
 
 // edges: CV_8U, non-zero on edge pixels. distance: CV_32F, pixels, clamped at
-// max_distance. nearest: CV_32S, y * cols + x of the nearest edge pixel, -1
-// when the image has none.
-void edge_distance_transform(const cv::Mat& edges, float max_distance, cv::Mat& distance, cv::Mat& nearest);
+// max_distance. at_edges: CV_32FC2, a value per edge pixel; `nearest` gets,
+// at every pixel, the value of its nearest edge pixel ((0, 0) when the image
+// has none).
+void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat& at_edges, cv::Mat& distance,
+                             cv::Mat& nearest);
 
 }  // namespace linktrack::detail

@@ -103,31 +103,24 @@ EdgeExtractor::EdgeExtractor(const Camera& camera, const EdgeParams& params)
 
 namespace {
 
-// Per pixel, the unit tangent (along the edge) of its nearest edge pixel,
-// from the gradient there; (0, 0) where there is none.
-cv::Mat nearest_edge_tangents(const cv::Mat& edges, const cv::Mat& nearest, const cv::Mat& dx, const cv::Mat& dy) {
-  cv::Mat at_edges(edges.size(), CV_32FC2, cv::Scalar(0.f, 0.f));  // filled on edge pixels only
+// The unit tangent (along the edge) at each edge pixel, from the gradient
+// there; (0, 0) elsewhere. The buffer is kept between calls (fresh pages cost).
+const cv::Mat& edge_tangents(const cv::Mat& edges, const cv::Mat& dx, const cv::Mat& dy) {
+  thread_local cv::Mat t;
+  t.create(edges.size(), CV_32FC2);
+  t.setTo(cv::Scalar(0.f, 0.f));
   for (int y = 0; y < edges.rows; ++y) {
     const uchar* e = edges.ptr<uchar>(y);
     const short* gx = dx.ptr<short>(y);
     const short* gy = dy.ptr<short>(y);
-    cv::Vec2f* t = at_edges.ptr<cv::Vec2f>(y);
+    cv::Vec2f* o = t.ptr<cv::Vec2f>(y);
     for (int x = 0; x < edges.cols; ++x) {
       if (!e[x]) continue;
       const float len = std::hypot(static_cast<float>(gx[x]), static_cast<float>(gy[x]));
-      if (len > 0.f) t[x] = cv::Vec2f(-gy[x] / len, gx[x] / len);
+      if (len > 0.f) o[x] = cv::Vec2f(-gy[x] / len, gx[x] / len);
     }
   }
-  cv::Mat out(edges.size(), CV_32FC2);
-  const cv::Vec2f* lut = at_edges.ptr<cv::Vec2f>();
-  cv::parallel_for_(cv::Range(0, edges.rows), [&](const cv::Range& rows) {
-    for (int y = rows.start; y < rows.end; ++y) {
-      const int* n = nearest.ptr<int>(y);
-      cv::Vec2f* o = out.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < edges.cols; ++x) o[x] = n[x] < 0 ? cv::Vec2f(0.f, 0.f) : lut[n[x]];
-    }
-  });
-  return out;
+  return t;
 }
 
 }  // namespace
@@ -256,9 +249,9 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   // Exact Euclidean distance; with each pixel's nearest edge pixel when the
   // directions are asked for (OpenCV's precise transform, otherwise: faster).
   t0 = Clock::now();
-  cv::Mat nearest;
   if (params_.directions) {
-    detail::edge_distance_transform(r.edges, static_cast<float>(params_.max_distance_px), r.distance, nearest);
+    detail::edge_distance_transform(r.edges, static_cast<float>(params_.max_distance_px),
+                                    edge_tangents(r.edges, dx, dy), r.distance, r.direction);
   } else {
     cv::Mat background;
     cv::bitwise_not(r.edges, background);  // distanceTransform measures to the nearest zero pixel
@@ -266,11 +259,6 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     cv::min(r.distance, params_.max_distance_px, r.distance);
   }
   r.distance_ms = ms_since(t0);
-  if (params_.directions) {
-    t0 = Clock::now();
-    r.direction = nearest_edge_tangents(r.edges, nearest, dx, dy);
-    r.direction_ms = ms_since(t0);
-  }
 
   r.ok = true;
   if (r.edge_pixels == 0) r.problem = "no edges kept";  // still ok: an empty scene is a valid frame

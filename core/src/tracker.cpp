@@ -24,18 +24,21 @@ Pose scale_motion(const Pose& D, double f) {
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
-  p.directions = c.engine.orientation_deg < 90.0;
+  p.directions = c.engine.orientation_deg < 90.0 || c.min_along_edge_ratio > 0;
   return p;
 }
 
-// The edge directions for oriented matching, when they were computed.
-const cv::Mat* directions(const EdgeResult& edges) { return edges.direction.empty() ? nullptr : &edges.direction; }
+// The edge directions for the engine's oriented matching, when it is on.
+const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
+  return edges.direction.empty() || c.engine.orientation_deg >= 90.0 ? nullptr : &edges.direction;
+}
 
 }  // namespace
 
 ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges,
                               bool oriented) const {
-  return truncated_chamfer(samples, edges.distance, config_.engine.inlier_px, oriented ? directions(edges) : nullptr,
+  return truncated_chamfer(samples, edges.distance, config_.engine.inlier_px,
+                           oriented ? directions(edges, config_) : nullptr,
                            orientation_cos2(config_.engine.orientation_deg));
 }
 
@@ -87,7 +90,7 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   std::vector<std::vector<Pose>> hyps(n);
   for (int l = 0; l < n; ++l)
     hyps[l] = viewpoint_hypotheses(T_cam_world * predicted[l], grid_pivot(arm_.links()[l], grid.pivot), grid);
-  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges));
+  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges, config_));
   out.timings.engine = r.timings;
   const int centre = grid.index(0, 0);
   for (int l = 0; l < n; ++l) {
@@ -150,7 +153,7 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     }
   }
   if (!any) return false;
-  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges));
+  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges, config_));
   bool moved = false;
   for (int l : arm_.order()) {
     if (!candidate[l] || r.best[l] < 0) continue;
@@ -249,6 +252,12 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
           chamfer(engine_.make_template(l, T_cam_world * start[l]), edges, false);
       tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
                    sc.inliers >= config_.engine.min_inliers;
+      if (tracked[l] && config_.min_along_edge_ratio > 0) {
+        const ChamferScore along =
+            truncated_chamfer(engine_.make_template(l, T_cam_world * start[l]), edges.distance,
+                              config_.engine.inlier_px, &edges.direction, orientation_cos2(config_.along_edge_deg));
+        tracked[l] = along.inliers >= config_.min_along_edge_ratio * along.count;
+      }
     }
     est = start;
   } else if (config_.alignment == "links") {

@@ -147,6 +147,8 @@ Fields config_fields(TrackerConfig& c) {
       .add("min_inlier_ratio", c.min_inlier_ratio)
       .add("max_score_px", c.max_score_px)
       .add("min_in_image", c.min_in_image)
+      .add("min_along_edge_ratio", c.min_along_edge_ratio)
+      .add("along_edge_deg", c.along_edge_deg)
       .add("switch_margin_px", c.switch_margin_px)
       .add("occlusion", c.occlusion)
       .add("alignment", c.alignment)
@@ -180,6 +182,10 @@ void validate(const TrackerConfig& c, const std::string& where) {
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
   if (!(c.return_cone_step_deg >= 0) || c.return_cone_azimuths < 1)
     throw FormatError(where + ".return_cone_step_deg must be >= 0 and return_cone_azimuths >= 1");
+  if (!(c.min_along_edge_ratio >= 0 && c.min_along_edge_ratio <= 1))
+    throw FormatError(where + ".min_along_edge_ratio: must be in [0, 1]");
+  if (!(c.along_edge_deg > 0 && c.along_edge_deg <= 90))
+    throw FormatError(where + ".along_edge_deg: must be in (0, 90] degrees");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
     throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }

@@ -118,7 +118,6 @@ void bind_tracking_parts(py::module_& m) {
         t["edges_ms"] = r.edges_ms;
         t["group_ms"] = r.group_ms;
         t["distance_ms"] = r.distance_ms;
-        t["direction_ms"] = r.direction_ms;
         t["total_ms"] = r.total_ms;
         py::dict d;
         d["edges"] = u8_to_numpy(r.edges);

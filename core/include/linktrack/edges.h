@@ -62,7 +62,7 @@ struct EdgeResult {
   int edge_pixels = 0;      // kept edge pixels
   int segments = 0;         // kept chains
   int dropped_segments = 0; // chains dropped as shorter than min_segment_px
-  double undistort_ms = 0, edges_ms = 0, group_ms = 0, distance_ms = 0, direction_ms = 0, total_ms = 0;
+  double undistort_ms = 0, edges_ms = 0, group_ms = 0, distance_ms = 0, total_ms = 0;  // distance: with the directions
 };
 
 class EdgeExtractor {
