@@ -24,7 +24,7 @@ Pose scale_motion(const Pose& D, double f) {
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
-  p.directions = c.engine.orientation_deg < 90.0 || c.min_along_edge_ratio > 0;
+  p.directions = c.engine.orientation_deg < 90.0;
   return p;
 }
 
@@ -253,9 +253,8 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
       tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
                    sc.inliers >= config_.engine.min_inliers;
       if (tracked[l] && config_.min_along_edge_ratio > 0) {
-        const ChamferScore along =
-            truncated_chamfer(engine_.make_template(l, T_cam_world * start[l]), edges.distance,
-                              config_.engine.inlier_px, &edges.direction, orientation_cos2(config_.along_edge_deg));
+        const ChamferScore along = along_edge_count(engine_.make_template(l, T_cam_world * start[l]), edges.distance,
+                                                    config_.engine.inlier_px, orientation_cos2(config_.along_edge_deg));
         tracked[l] = along.inliers >= config_.min_along_edge_ratio * along.count;
       }
     }

@@ -69,7 +69,7 @@ inline RefineParams tracker_refine_defaults() {
 // nothing).
 struct TrackerConfig {
   std::string device;  // "" = default Vulkan device, a device name, or "cpu"
-  EdgeParams edges;  // directions are computed when a test below needs them
+  EdgeParams edges;  // directions are computed when engine.orientation_deg < 90
   // Oriented matching is off by default here (90): on the sequences measured
   // so far the loop's thresholds and its chain fit, set for the plain score,
   // lost more than the sharper grid search gained (see the README).
@@ -92,14 +92,15 @@ struct TrackerConfig {
   // ... and at least this fraction of its template's samples inside the
   // image (a link mostly outside it matches whatever edges the rest hits).
   double min_in_image = 0.5;
-  // ... and, at its fitted pose, at least this fraction of its samples
-  // within inlier_px of an edge that runs within along_edge_deg of the
-  // sample's contour (along_edge(); the edges' directions are computed for
-  // it). Over texture nearly every sample is near some edge, few near one of
-  // its own direction: about 60 % at the sample's true poses, about a third
-  // at random. 0: no such test. Measured over 15 sequences: 62.2 % of the
-  // in-view link-frames within the success rule against 59.3 % without.
-  double min_along_edge_ratio = 0.47;
+  // ... and, when > 0, at its fitted pose at least this fraction of its
+  // samples within inlier_px of an edge that runs within along_edge_deg of
+  // the sample's contour (along_edge_count()): over texture nearly every
+  // sample is near some edge, few near one of its own direction. Off by
+  // default: at 0.47 it tracked 62.3 % of the in-view link-frames of 15
+  // sequences (the sample and 14 synthetic ones) against 59.3 % without, but
+  // true poses score 0.47-0.57 at 320x240 (crease samples with no edge of
+  // their own), so clean base links went untracked; at 0.40, 58.9 %.
+  double min_along_edge_ratio = 0.0;
   double along_edge_deg = 30.0;
   // The grid's best replaces the prediction only when it scores better by
   // this much (px): on a flat score the prediction is the better guess.
