@@ -1,19 +1,20 @@
 #version 450
 // Passes 2 and 3 of template scoring (method steps 9, 10 and 12): one
 // invocation per hypothesis, one dispatch for all links (workgroup y: the
-// link), after engine_classify.comp marked the contour segments of every
-// hypothesis. The links' tables are texel buffers: lanes read different
-// entries here, and texelFetch is a gather.
+// link), after engine_classify.comp classified the uncertain segments of
+// every hypothesis. The links' tables are texel buffers: lanes read
+// different entries here, and texelFetch is a gather.
 //
 // Shaped for SIMD devices that run both sides of every branch (lavapipe):
 // work is skipped only by loops that end early, so each pass loops over just
 // what it needs. Pass 2 loops over the lane's contour bits (the link's
 // certain contours merged with the classified bits of its uncertain
-// segments, see engine_classify.comp): projection, the
-// samples of long segments, a bit for short ones. Pass 3 walks the chains of
-// short contour segments and joins them into runs (claim 6). The distance
-// image is a texel buffer (texelFetch: a gather); the occlusion test is a
-// specialisation constant, compiled out when unused.
+// segments, see engine_classify.comp): projection, the samples of long
+// segments, a bit for short ones (without projecting those the host found
+// short at every hypothesis). Pass 3 walks the chains of short contour
+// segments and joins them into runs (claim 6). The distance image is a
+// texel buffer (texelFetch: a gather); the occlusion and orientation tests
+// are specialisation constants, compiled out when unused.
 //
 // Mirrors sample_contours() in core/include/linktrack/contours_impl.h and
 // score_one() in core/src/cpu/score_cpu.cpp: the same expressions (`precise`

@@ -7,7 +7,8 @@
 // (contour_bounds.h); the uncertain ones' face planes (padded to whole
 // chunks, read through a dynamic uniform-buffer binding chunk by chunk), the
 // per-word bounds, the hypotheses (with their camera centres) and the
-// distance image (and optionally the occlusion image) are uploaded;
+// distance image (and optionally the occlusion and edge-direction images)
+// are uploaded;
 // engine_classify runs once per chunk of uncertain segments, engine_score
 // once for all links, engine_best once — one submission — and the
 // per-template results come back in one read.
