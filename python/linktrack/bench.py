@@ -150,6 +150,61 @@ def engine_scene(seq_path: str, frame: int = 0, A: int = 7, B: int = 7, delta_de
             "centre": centre, "engine_params": cfg["engine"], "edge_pixels": edges["edge_pixels"]}
 
 
+def coarse_indices(A: int, B: int) -> list[int]:
+    """The coarse points of a (2A+1)(2B+1) viewpoint grid: every second a and b (0 among them)."""
+    return [(a + A) * (2 * B + 1) + (b + B) for a in range(-A, A + 1) for b in range(-B, B + 1)
+            if a % 2 == 0 and b % 2 == 0]
+
+
+def coarse_to_fine(engine, distance, grid: np.ndarray, A: int, B: int, keep: int = 5) -> tuple[np.ndarray, int, float]:
+    """A search that visits fewer templates: each link's coarse points, then the 3x3 around each
+    of its `keep` best coarse points (two engine calls). grid: (n_links, (2A+1)(2B+1), 4, 4).
+    Returns the best index into the full grid per link (-1: none with min_inliers), templates
+    scored per link, and the engine's time (ms) of both calls."""
+    coarse = coarse_indices(A, B)
+    r1 = engine.score(distance, grid[:, coarse])
+    n_fine = 9 * keep
+    fine = []
+    for l in range(grid.shape[0]):
+        order = np.argsort(r1["score"][l, :len(coarse)], kind="stable")[:keep]
+        near = []
+        for c in order:
+            a0, b0 = divmod(coarse[c], 2 * B + 1)
+            near += [(a0 + da) * (2 * B + 1) + (b0 + db) for da in (-1, 0, 1) for db in (-1, 0, 1)
+                     if 0 <= a0 + da <= 2 * A and 0 <= b0 + db <= 2 * B and
+                     (a0 + da) * (2 * B + 1) + (b0 + db) not in near]
+        near.sort()  # ties go to the lowest index, as in the full pass
+        fine.append(near + [near[-1]] * (n_fine - len(near)))  # one N for all links: pad with a repeat
+    fine = np.array(fine)
+    r2 = engine.score(distance, grid[np.arange(grid.shape[0])[:, None], fine])
+    best = np.array([fine[l, b] if b >= 0 else -1 for l, b in enumerate(r2["best"])], np.int32)
+    return best, len(coarse) + n_fine, r1["timings"]["total_ms"] + r2["timings"]["total_ms"]
+
+
+def coarse_to_fine_check(engine, seq, extractor, A: int, B: int, delta_deg: float, max_frames: int = 24) -> dict:
+    """How often coarse_to_fine() finds the full pass's best template: on up to max_frames frames
+    of the sequence, each link's grid centred on the previous frame's true pose."""
+    from .templates_export import link_pivot
+    frames = [int(f) for f in np.unique(np.linspace(1, seq.frames - 1, max_frames).astype(int))] if seq.frames > 1 else []
+    gt = seq.ground_truth
+    hits = cases = 0
+    for f in frames if gt is not None else []:
+        edges = extractor.process(seq.image(f))
+        if not edges["ok"]:
+            continue
+        T_cam_world = np.linalg.inv(seq.camera_poses[f])
+        grid = np.stack([_core.viewpoint_hypotheses(T_cam_world @ gt[n][f - 1], link_pivot(link, "centre"), A, B,
+                                                    delta_deg)
+                         for n, link in zip(seq.arm.link_names, seq.arm.links)])
+        full = engine.score(edges["distance"], grid)["best"]
+        fast, _, _ = coarse_to_fine(engine, edges["distance"], grid, A, B)
+        for a, b in zip(full, fast):
+            if a >= 0:
+                cases += 1
+                hits += int(a == b)
+    return {"frames": frames if gt is not None else [], "cases": cases, "hits": hits}
+
+
 def agreement(ref: dict, dev: dict) -> dict:
     """Device result against the reference's: differing samples and inliers (sums of absolute
     count differences), templates with equal counts whose mean distance is off by > 1e-3 px,
@@ -263,6 +318,19 @@ def bench_engine(sequence: str | None = None, frame: int = 0, A: int = 7, B: int
         out["rows"] = _time_engines(engines, dist, hyps, runs, warmup)
         if dev is not None and devices == "all":
             out["ratio"] = out["rows"][dev_label]["ms"]["median"] / out["rows"]["cpu reference, 1 thread"]["ms"]["median"]
+        # On top: the coarse-to-fine search, timed on the same frame and checked against the full pass.
+        fastest = dev if dev is not None else ref1
+        label = dev_label if dev is not None else "cpu reference, 1 thread"
+        if A >= 1 and B >= 1:
+            ms = []
+            for i in range(warmup + runs):
+                _, per_link, t = coarse_to_fine(fastest, dist, hyps, A, B)
+                if i >= warmup:
+                    ms.append(t)
+            check = coarse_to_fine_check(fastest, seq, _edge_extractor(seq.camera, _config_dict()["edges"]),
+                                         A, B, delta_deg)
+            out["coarse_to_fine"] = {"path": label, "ms": _stats(ms), "templates_per_link": per_link,
+                                     "full_ms": out["rows"][label]["ms"]["median"], **check}
     return out
 
 
@@ -321,6 +389,15 @@ def format_engine(r: dict, runs: int, warmup: int) -> str:
     if r["ratio"] is not None:
         lines.append(f"device / cpu 1-thread time ratio (medians, same run): {r['ratio']:.3f} "
                      f"(the device runs at {1 / r['ratio']:.2f}x the speed of one CPU thread)")
+    c = r.get("coarse_to_fine")
+    if c:
+        found = (f"finds the full pass's best template in {100 * c['hits'] / c['cases']:.1f}% of {c['cases']} "
+                 f"link-frames ({len(c['frames'])} frames, grids centred on the previous frame's true poses)"
+                 if c["cases"] else "not checked (no ground truth or a single frame)")
+        lines.append(f"coarse-to-fine on {c['path']} (every second grid point, then the 3x3 around each link's "
+                     f"5 best): up to {c['templates_per_link']} of {r['hypotheses']} templates per link, "
+                     f"{c['ms']['median']:.2f} ms median ({c['ms']['min']:.2f} min) against {c['full_ms']:.2f} ms "
+                     f"for the full pass; {found}")
     return "\n".join(lines)
 
 

@@ -29,6 +29,13 @@ def test_bench_engine_on_the_sample(sample_dir, capsys):
                   "cpu reference, 1 thread", "cpu reference, 2 threads", "vulkan: ",
                   "device / cpu 1-thread time ratio", "machine: ", "cores", "load average"):
         assert field in out, f"'{field}' missing from:\n{out}"
+    # A 3x3 grid has one coarse point, whose neighbourhood is the whole grid: the same best always.
+    assert "coarse-to-fine on vulkan" in out and "best template in 100.0% of" in out
+
+
+def test_coarse_to_fine_visits_the_coarse_points_and_their_neighbours():
+    assert bench.coarse_indices(2, 1) == [0 * 3 + 1, 2 * 3 + 1, 4 * 3 + 1]  # a in {-2, 0, 2}, b = 0
+    assert len(bench.coarse_indices(7, 7)) == 49
 
 
 def test_bench_engine_cpu_only_skips_the_check(sample_dir, capsys):
