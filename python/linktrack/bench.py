@@ -156,24 +156,30 @@ def coarse_indices(A: int, B: int) -> list[int]:
             if a % 2 == 0 and b % 2 == 0]
 
 
-def coarse_to_fine(engine, distance, grid: np.ndarray, A: int, B: int, keep: int = 5) -> tuple[np.ndarray, int, float]:
+def coarse_to_fine(engine, distance, grid: np.ndarray, A: int, B: int, keep: int = 5,
+                   min_inliers: int = 15) -> tuple[np.ndarray, int, float]:
     """A search that visits fewer templates: each link's coarse points, then the 3x3 around each
-    of its `keep` best coarse points (two engine calls). grid: (n_links, (2A+1)(2B+1), 4, 4).
+    of its `keep` best coarse points (two engine calls; coarse points with fewer than
+    min_inliers inliers rank last, as they cannot win). grid: (n_links, (2A+1)(2B+1), 4, 4).
     Returns the best index into the full grid per link (-1: none with min_inliers), templates
     scored per link, and the engine's time (ms) of both calls."""
     coarse = coarse_indices(A, B)
     r1 = engine.score(distance, grid[:, coarse])
     n_fine = 9 * keep
+
+    def index(a, b):
+        return a * (2 * B + 1) + b
+
     fine = []
     for l in range(grid.shape[0]):
-        order = np.argsort(r1["score"][l, :len(coarse)], kind="stable")[:keep]
-        near = []
+        n = len(coarse)
+        order = np.lexsort((r1["score"][l, :n], r1["inliers"][l, :n] < min_inliers))[:keep]
+        near = set()
         for c in order:
             a0, b0 = divmod(coarse[c], 2 * B + 1)
-            near += [(a0 + da) * (2 * B + 1) + (b0 + db) for da in (-1, 0, 1) for db in (-1, 0, 1)
-                     if 0 <= a0 + da <= 2 * A and 0 <= b0 + db <= 2 * B and
-                     (a0 + da) * (2 * B + 1) + (b0 + db) not in near]
-        near.sort()  # ties go to the lowest index, as in the full pass
+            near |= {index(a0 + da, b0 + db) for da in (-1, 0, 1) for db in (-1, 0, 1)
+                     if 0 <= a0 + da <= 2 * A and 0 <= b0 + db <= 2 * B}
+        near = sorted(near)  # ties go to the lowest index, as in the full pass
         fine.append(near + [near[-1]] * (n_fine - len(near)))  # one N for all links: pad with a repeat
     fine = np.array(fine)
     r2 = engine.score(distance, grid[np.arange(grid.shape[0])[:, None], fine])
@@ -181,7 +187,8 @@ def coarse_to_fine(engine, distance, grid: np.ndarray, A: int, B: int, keep: int
     return best, len(coarse) + n_fine, r1["timings"]["total_ms"] + r2["timings"]["total_ms"]
 
 
-def coarse_to_fine_check(engine, seq, extractor, A: int, B: int, delta_deg: float, max_frames: int = 24) -> dict:
+def coarse_to_fine_check(engine, seq, extractor, A: int, B: int, delta_deg: float, min_inliers: int,
+                         max_frames: int = 24) -> dict:
     """How often coarse_to_fine() finds the full pass's best template: on up to max_frames frames
     of the sequence, each link's grid centred on the previous frame's true pose."""
     from .templates_export import link_pivot
@@ -197,7 +204,7 @@ def coarse_to_fine_check(engine, seq, extractor, A: int, B: int, delta_deg: floa
                                                     delta_deg)
                          for n, link in zip(seq.arm.link_names, seq.arm.links)])
         full = engine.score(edges["distance"], grid)["best"]
-        fast, _, _ = coarse_to_fine(engine, edges["distance"], grid, A, B)
+        fast, _, _ = coarse_to_fine(engine, edges["distance"], grid, A, B, min_inliers=min_inliers)
         for a, b in zip(full, fast):
             if a >= 0:
                 cases += 1
@@ -324,11 +331,11 @@ def bench_engine(sequence: str | None = None, frame: int = 0, A: int = 7, B: int
         if A >= 1 and B >= 1:
             ms = []
             for i in range(warmup + runs):
-                _, per_link, t = coarse_to_fine(fastest, dist, hyps, A, B)
+                _, per_link, t = coarse_to_fine(fastest, dist, hyps, A, B, min_inliers=params["min_inliers"])
                 if i >= warmup:
                     ms.append(t)
             check = coarse_to_fine_check(fastest, seq, _edge_extractor(seq.camera, _config_dict()["edges"]),
-                                         A, B, delta_deg)
+                                         A, B, delta_deg, params["min_inliers"])
             out["coarse_to_fine"] = {"path": label, "ms": _stats(ms), "templates_per_link": per_link,
                                      "full_ms": out["rows"][label]["ms"]["median"], **check}
     return out
