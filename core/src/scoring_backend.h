@@ -34,8 +34,10 @@ class ScoringBackend {
   virtual void score(const ScoringInput& in, ScoreResult& out) = 0;
 };
 
-std::unique_ptr<ScoringBackend> make_cpu_backend(const std::vector<ContourTable>& tables, int threads);
-std::unique_ptr<ScoringBackend> make_vulkan_backend(const std::vector<ContourTable>& tables,
+// The tables are shared with the engine (which stays movable; the backends keep them alive).
+using SharedTables = std::shared_ptr<const std::vector<ContourTable>>;
+std::unique_ptr<ScoringBackend> make_cpu_backend(SharedTables tables, int threads);
+std::unique_ptr<ScoringBackend> make_vulkan_backend(SharedTables tables,
                                                     const std::string& device);
 
 // One template's counts, as both paths compute them.

@@ -20,10 +20,12 @@ TemplateEngine::TemplateEngine(const Arm& arm, const Camera& camera, const Engin
   if (!(params.contour.spacing_px > 0)) throw FormatError("engine: spacing_px must be positive");
   if (!(params.inlier_px > 0)) throw FormatError("engine: inlier_px (L) must be positive");
   if (params.min_inliers < 0) throw FormatError("engine: min_inliers (M) must be >= 0");
+  auto tables = std::make_shared<std::vector<ContourTable>>();
   for (const Link& l : arm.links()) {
     meshes_.push_back(l.mesh);
-    tables_.push_back(pack_contour_table(*l.mesh, params.contour.crease_deg));
+    tables->push_back(pack_contour_table(*l.mesh, params.contour.crease_deg));
   }
+  tables_ = tables;
   if (device == "cpu")
     backend_ = make_cpu_backend(tables_, params.threads);
   else
@@ -121,7 +123,7 @@ OcclusionImage TemplateEngine::render_occlusion(const std::vector<Pose>& T_cam_l
 
 std::vector<ContourSample> TemplateEngine::make_template(int link, const Pose& T_cam_link) const {
   if (link < 0 || link >= num_links()) throw FormatError("engine: no link " + std::to_string(link));
-  return linktrack::make_template(tables_[link], T_cam_link, camera_, params_.contour);
+  return linktrack::make_template((*tables_)[link], T_cam_link, camera_, params_.contour);
 }
 
 std::vector<std::vector<std::vector<ContourSample>>> TemplateEngine::templates(

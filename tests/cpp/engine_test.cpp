@@ -213,6 +213,26 @@ TEST(Engine, AlongEdgeCountTakesTheEdgeDirectionAcrossTheDistanceGradient) {
   EXPECT_EQ(along_edge_count(across, D, 8.0, cos2).inliers, 1) << "on the edge pixel there is no gradient: it agrees";
 }
 
+TEST(Engine, AMovedEngineScoresAsBefore) {
+  // The backends share the engine's tables: moving the engine must not leave them behind.
+  std::mt19937 rng(test::test_seed() + 4);
+  Arm arm = test::random_arm(rng, 2);
+  Camera cam = test::test_camera();
+  std::vector<std::vector<Pose>> hyps{{test::random_pose_in_view(rng)}, {test::random_pose_in_view(rng)}};
+  cv::Mat dist(cam.height(), cam.width(), CV_32F, cv::Scalar(2.f));
+  for (const std::string dev : {"cpu", ""}) {
+    SCOPED_TRACE(dev.empty() ? "vulkan" : dev);
+    TemplateEngine a(arm, cam, {}, dev);
+    const ScoreResult before = a.score(dist, hyps);
+    TemplateEngine b(std::move(a));
+    TemplateEngine c(arm, cam, {}, dev);
+    c = std::move(b);
+    const ScoreResult after = c.score(dist, hyps);
+    EXPECT_EQ(after.samples, before.samples);
+    EXPECT_EQ(after.inliers, before.inliers);
+  }
+}
+
 TEST(Engine, OutsideTheImageKeepsNoInliersAndEmptyListIsAnError) {
   std::mt19937 rng(test::test_seed());
   Arm arm = test::random_arm(rng, 2);

@@ -80,7 +80,7 @@ class TemplateEngine {
   const std::string& device_name() const;
   bool on_device() const;
   const EngineParams& params() const { return params_; }
-  int num_links() const { return static_cast<int>(tables_.size()); }
+  int num_links() const { return static_cast<int>(tables_->size()); }
   const Camera& camera() const { return camera_; }
 
   // distance: CV_32F image of the camera's size, pixels. hypotheses[link]:
@@ -102,7 +102,7 @@ class TemplateEngine {
   std::vector<ContourSample> make_template(int link, const Pose& T_cam_link) const;
 
   // The packed segment table of a link (as uploaded to the device).
-  const ContourTable& contour_table(int link) const { return tables_[link]; }
+  const ContourTable& contour_table(int link) const { return (*tables_)[link]; }
 
  private:
   void check_inputs(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
@@ -110,7 +110,7 @@ class TemplateEngine {
 
   Camera camera_;
   EngineParams params_;
-  std::vector<ContourTable> tables_;
+  std::shared_ptr<const std::vector<ContourTable>> tables_;  // shared with the backend
   std::vector<std::shared_ptr<const Mesh>> meshes_;
   std::unique_ptr<ScoringBackend> backend_;
   std::unique_ptr<class Renderer> renderer_;  // made by the first render_occlusion()

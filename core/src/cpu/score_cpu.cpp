@@ -43,8 +43,8 @@ TemplateCounts score_one(const ContourTable& table, const PoseF& T, const Scorin
 
 class CpuBackend : public ScoringBackend {
  public:
-  CpuBackend(const std::vector<ContourTable>& tables, int threads)
-      : tables_(tables), threads_(threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency())) {
+  CpuBackend(SharedTables tables, int threads)
+      : tables_(std::move(tables)), threads_(threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency())) {
     name_ = "cpu (C++ reference, " + std::to_string(threads_) + " thread" + (threads_ > 1 ? "s)" : ")");
   }
   const std::string& name() const override { return name_; }
@@ -67,7 +67,7 @@ class CpuBackend : public ScoringBackend {
         if (i >= work.size()) return;
         for (size_t j = i; j < std::min(work.size(), i + 16); ++j) {
           const auto [l, h] = work[j];
-          const TemplateCounts c = score_one(tables_[l], hyps[l][h], in, l, scratch);
+          const TemplateCounts c = score_one((*tables_)[l], hyps[l][h], in, l, scratch);
           const size_t k = static_cast<size_t>(l) * N + h;
           out.samples[k] = static_cast<int>(c.samples);
           out.inliers[k] = static_cast<int>(c.inliers);
@@ -89,7 +89,7 @@ class CpuBackend : public ScoringBackend {
   }
 
  private:
-  const std::vector<ContourTable>& tables_;
+  SharedTables tables_;
   int threads_;
   std::string name_;
 };
@@ -108,8 +108,8 @@ void select_best(ScoreResult& r, const std::vector<int>& per_link, int min_inlie
   }
 }
 
-std::unique_ptr<ScoringBackend> make_cpu_backend(const std::vector<ContourTable>& tables, int threads) {
-  return std::make_unique<CpuBackend>(tables, threads);
+std::unique_ptr<ScoringBackend> make_cpu_backend(SharedTables tables, int threads) {
+  return std::make_unique<CpuBackend>(std::move(tables), threads);
 }
 
 }  // namespace linktrack

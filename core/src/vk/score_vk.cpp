@@ -49,8 +49,9 @@ struct LinkTables {
 
 class VulkanBackend : public ScoringBackend {
  public:
-  VulkanBackend(const std::vector<ContourTable>& tables, const std::string& device)
-      : ctx_(vk::ContextOptions{device}), tables_host_(tables) {
+  VulkanBackend(SharedTables shared, const std::string& device)
+      : ctx_(vk::ContextOptions{device}), tables_(std::move(shared)) {
+    const std::vector<ContourTable>& tables = *tables_;
     name_ = ctx_.info().name;
     std::vector<float> verts;
     std::vector<uint32_t> segs, adj;
@@ -146,7 +147,7 @@ class VulkanBackend : public ScoringBackend {
     uint32_t n_hyp = 0, max_class_words = 0;
     for (uint32_t l = 0; l < n_links; ++l) {
       const LinkTables& o = links_tables_[l];
-      const ContourTable& table = tables_host_[l];
+      const ContourTable& table = (*tables_)[l];
       for (const PoseF& T : hyps[l]) {
         const std::array<float, 3> c = camera_centre(T);
         poses.insert(poses.end(), {T.r[0], T.r[1], T.r[2], T.t[0], T.r[3], T.r[4], T.r[5], T.t[1], T.r[6], T.r[7],
@@ -288,7 +289,7 @@ class VulkanBackend : public ScoringBackend {
 
   vk::Context ctx_;
   std::string name_;
-  std::vector<ContourTable> tables_host_;  // the host decides per call which segments need classifying
+  SharedTables tables_;  // the host decides per call which segments need classifying
   std::vector<LinkTables> links_tables_;
   uint32_t max_words_ = 1;
   uint32_t wg_ = 8;  // workgroup size of engine_classify and engine_score
@@ -305,9 +306,8 @@ class VulkanBackend : public ScoringBackend {
 
 }  // namespace
 
-std::unique_ptr<ScoringBackend> make_vulkan_backend(const std::vector<ContourTable>& tables,
-                                                    const std::string& device) {
-  return std::make_unique<VulkanBackend>(tables, device);
+std::unique_ptr<ScoringBackend> make_vulkan_backend(SharedTables tables, const std::string& device) {
+  return std::make_unique<VulkanBackend>(std::move(tables), device);
 }
 
 }  // namespace linktrack
