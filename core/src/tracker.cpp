@@ -132,7 +132,7 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     // The states' thresholds hold for the plain score; the engine's grid is
     // oriented, so the current pose is compared with it in the same terms.
     const ChamferScore sc = chamfer(tmpl, edges, false);
-    current[l] = chamfer(tmpl, edges, true).score;
+    current[l] = directions(edges, config_) ? chamfer(tmpl, edges, true).score : sc.score;
     // Candidates: a link in view that sits badly, and a link coming back
     // (untracked so far, its parent in hand) whose pose was only guessed.
     const int parent = arm_.parent_link(l);
@@ -248,13 +248,13 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     // A link stays tracked when it also sits well at the fitted pose.
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
-      const ChamferScore sc =
-          chamfer(engine_.make_template(l, T_cam_world * start[l]), edges, false);
+      const auto tmpl = engine_.make_template(l, T_cam_world * start[l]);
+      const ChamferScore sc = chamfer(tmpl, edges, false);
       tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
                    sc.inliers >= config_.engine.min_inliers;
       if (tracked[l] && config_.min_along_edge_ratio > 0) {
-        const ChamferScore along = along_edge_count(engine_.make_template(l, T_cam_world * start[l]), edges.distance,
-                                                    config_.engine.inlier_px, orientation_cos2(config_.along_edge_deg));
+        const ChamferScore along = along_edge_count(tmpl, edges.distance, config_.engine.inlier_px,
+                                                    orientation_cos2(config_.along_edge_deg));
         tracked[l] = along.inliers >= config_.min_along_edge_ratio * along.count;
       }
     }
