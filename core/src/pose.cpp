@@ -52,6 +52,13 @@ double translation_distance(const Pose& a, const Pose& b) {
   return (a.translation() - b.translation()).norm();
 }
 
+Pose rotation_about(const Eigen::Matrix3d& R, const Eigen::Vector3d& p) {
+  Pose turn = Pose::Identity();
+  turn.linear() = R;
+  turn.translation() = p - R * p;
+  return turn;
+}
+
 Eigen::Matrix3d rotation_between(const Eigen::Vector3d& from, const Eigen::Vector3d& to) {
   return Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix();
 }

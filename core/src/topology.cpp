@@ -426,10 +426,7 @@ int enforce_joint_limits(const Arm& arm, std::vector<Pose>& T) {
     // Round-off from an earlier turn leaves a link a hair outside its cone: not a turn.
     if ((in - a).squaredNorm() < 1e-24) continue;
     // Turn c and everything hanging from it rigidly about c's proximal point.
-    Pose turn = Pose::Identity();
-    turn.linear() = rotation_between(a, in);
-    const Eigen::Vector3d pivot = T[c] * link.proximal;
-    turn.translation() = pivot - turn.linear() * pivot;
+    const Pose turn = rotation_about(rotation_between(a, in), T[c] * link.proximal);
     std::vector<int> subtree{c};
     for (size_t q = 0; q < subtree.size(); ++q)
       for (int jk : arm.child_joints(subtree[q])) subtree.push_back(arm.joints()[jk].child);

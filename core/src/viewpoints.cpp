@@ -26,10 +26,7 @@ std::vector<Pose> viewpoint_hypotheses(const Pose& T_cam_link, const Eigen::Vect
       const Eigen::Matrix3d R = (Eigen::AngleAxisd(b * step, Eigen::Vector3d::UnitY()) *
                                  Eigen::AngleAxisd(a * step, Eigen::Vector3d::UnitX()))
                                     .toRotationMatrix();
-      Pose T_virtual_cam = Pose::Identity();
-      T_virtual_cam.linear() = R.transpose();
-      T_virtual_cam.translation() = p - R.transpose() * p;
-      out[g.index(a, b)] = T_virtual_cam * T_cam_link;
+      out[g.index(a, b)] = rotation_about(R.transpose(), p) * T_cam_link;
     }
   return out;
 }
@@ -45,12 +42,7 @@ std::vector<Pose> joint_cone_hypotheses(const Pose& T, const Eigen::Vector3d& pi
   const Eigen::Vector3d a = (T.linear() * axis_link).normalized(), c = parent_axis.normalized();
   const Eigen::Vector3d u = c.unitOrthogonal(), v = c.cross(u);
   std::vector<Pose> out;
-  auto add = [&](const Eigen::Vector3d& d) {
-    Pose turn = Pose::Identity();
-    turn.linear() = rotation_between(a, d);
-    turn.translation() = p - turn.linear() * p;
-    out.push_back(turn * T);
-  };
+  auto add = [&](const Eigen::Vector3d& d) { out.push_back(rotation_about(rotation_between(a, d), p) * T); };
   add(c);
   const int rings = static_cast<int>(std::floor(max_deg / step_deg + 1e-9));
   for (int i = 1; i <= rings; ++i) {

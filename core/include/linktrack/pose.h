@@ -31,6 +31,9 @@ double translation_distance(const Pose& a, const Pose& b);
 // The smallest rotation taking unit vector `from` onto unit vector `to`.
 Eigen::Matrix3d rotation_between(const Eigen::Vector3d& from, const Eigen::Vector3d& to);
 
+// The rigid motion that turns by R about the point p (x -> R (x - p) + p).
+Pose rotation_about(const Eigen::Matrix3d& R, const Eigen::Vector3d& p);
+
 // Rotation from an axis-angle vector (so(3) exponential map) and back.
 Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w);
 Eigen::Vector3d log_so3(const Eigen::Matrix3d& R);
