@@ -107,22 +107,6 @@ ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const 
   return r;
 }
 
-ChamferScore along_edge_count(const std::vector<ContourSample>& samples, const cv::Mat& D, double inlier_px,
-                              float orientation_cos2) {
-  ChamferScore r;
-  for (const auto& s : samples) {
-    const int x = static_cast<int>(std::floor(s.px.x() + 0.5f)), y = static_cast<int>(std::floor(s.px.y() + 0.5f));
-    if (x < 1 || y < 1 || x >= D.cols - 1 || y >= D.rows - 1) continue;
-    ++r.count;
-    if (D.at<float>(y, x) > inlier_px) continue;
-    const float gx = D.at<float>(y, x + 1) - D.at<float>(y, x - 1), gy = D.at<float>(y + 1, x) - D.at<float>(y - 1, x);
-    const float n = std::hypot(gx, gy);
-    if (n < 1e-3f || along_edge(-gy / n, gx / n, s.dir.x(), s.dir.y(), orientation_cos2)) ++r.inliers;
-  }
-  r.score = r.count ? static_cast<double>(r.inliers) / r.count : 0.0;
-  return r;
-}
-
 int samples_inside(const std::vector<ContourSample>& samples, int width, int height) {
   int inside = 0;
   for (const auto& s : samples)

@@ -36,9 +36,8 @@ Pose pose_from_matrix(const Eigen::Matrix4d& M, const std::string& where, double
   if (err > tol || R.determinant() < 0)
     throw FormatError(where + ": rotation block is not a rotation (orthonormality error " +
                       std::to_string(err) + ", determinant " + std::to_string(R.determinant()) + ")");
-  Eigen::Quaterniond q(R);
   Pose T = Pose::Identity();
-  T.linear() = q.normalized().toRotationMatrix();
+  T.linear() = renormalized(R);
   T.translation() = M.topRightCorner<3, 1>();
   return T;
 }
@@ -71,6 +70,10 @@ Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
     return Eigen::Matrix3d::Identity() + W;
   }
   return Eigen::AngleAxisd(theta, w / theta).toRotationMatrix();
+}
+
+Eigen::Matrix3d renormalized(const Eigen::Matrix3d& R) {
+  return Eigen::Quaterniond(R).normalized().toRotationMatrix();
 }
 
 Eigen::Vector3d log_so3(const Eigen::Matrix3d& R) {

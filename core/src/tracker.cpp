@@ -24,13 +24,25 @@ Pose scale_motion(const Pose& D, double f) {
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
-  p.directions = c.engine.orientation_deg < 90.0;
+  p.directions = c.oriented_grid || c.min_oriented_ratio > 0;
   return p;
 }
 
-// The edge directions for the engine's oriented matching, when it is on.
+// The edge directions for the grid's oriented matching, when it is on.
 const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
-  return edges.direction.empty() || c.engine.orientation_deg >= 90.0 ? nullptr : &edges.direction;
+  return edges.direction.empty() || !c.oriented_grid ? nullptr : &edges.direction;
+}
+
+// Turns link l, and everything hanging from it, by the rotation that takes
+// its orientation to R_world_link, then closes the chain.
+void swing(const Arm& arm, int l, const Eigen::Matrix3d& R_world_link, std::vector<Pose>& poses) {
+  const Eigen::Matrix3d D = R_world_link * poses[l].linear().transpose();
+  for (int d = 0; d < arm.num_links(); ++d) {
+    int a = d;
+    while (a >= 0 && a != l) a = arm.parent_link(a);
+    if (a == l) poses[d].linear() = D * poses[d].linear();
+  }
+  poses = close_chain(arm, poses);
 }
 
 }  // namespace
@@ -38,7 +50,7 @@ const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
 ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges,
                               bool oriented) const {
   return truncated_chamfer(samples, edges.distance, config_.engine.inlier_px,
-                           oriented ? directions(edges, config_) : nullptr,
+                           oriented && !edges.direction.empty() ? &edges.direction : nullptr,
                            orientation_cos2(config_.engine.orientation_deg));
 }
 
@@ -141,16 +153,7 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     const bool bad = sc.score > config_.redetect_score_px || sc.inliers < config_.min_inlier_ratio * sc.count;
     if (!(returning || (in_view && bad))) continue;
     candidate[l] = any = true;
-    const Link& link = arm_.links()[l];
-    if (returning && parent >= 0 && config_.return_cone_step_deg > 0) {
-      // Its guess may be far off: every bend its joint allows, from the parent in hand.
-      const Eigen::Vector3d parent_axis = (T_cam_world * poses[parent]).linear() * arm_.links()[parent].axis();
-      hyps[l] = joint_cone_hypotheses(T, link.proximal, link.axis(), parent_axis,
-                                      arm_.joints()[arm_.parent_joint(l)].max_bend_deg,
-                                      config_.return_cone_step_deg, config_.return_cone_azimuths);
-    } else {
-      hyps[l] = viewpoint_hypotheses(T, grid_pivot(link, config_.redetect_grid.pivot), config_.redetect_grid);
-    }
+    hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
   }
   if (!any) return false;
   ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges, config_));
@@ -161,15 +164,7 @@ bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const O
     if (r.score[k] > current[l] - config_.redetect_margin_px ||
         r.inliers[k] < config_.min_inlier_ratio * r.samples[k])
       continue;
-
-    // Swing the link, and everything hanging from it, by the same rotation.
-    const Eigen::Matrix3d D = (T_world_cam * hyps[l][r.best[l]]).linear() * poses[l].linear().transpose();
-    for (int d = 0; d < n; ++d) {
-      int a = d;
-      while (a >= 0 && a != l) a = arm_.parent_link(a);
-      if (a == l) poses[d].linear() = D * poses[d].linear();
-    }
-    poses = close_chain(arm_, poses);
+    swing(arm_, l, (T_world_cam * hyps[l][r.best[l]]).linear(), poses);
     moved = true;
   }
   return moved;
@@ -252,10 +247,9 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
       const ChamferScore sc = chamfer(tmpl, edges, false);
       tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
                    sc.inliers >= config_.engine.min_inliers;
-      if (tracked[l] && config_.min_along_edge_ratio > 0) {
-        const ChamferScore along = along_edge_count(tmpl, edges.distance, config_.engine.inlier_px,
-                                                    orientation_cos2(config_.along_edge_deg));
-        tracked[l] = along.inliers >= config_.min_along_edge_ratio * along.count;
+      if (tracked[l] && config_.min_oriented_ratio > 0) {
+        const ChamferScore o = chamfer(tmpl, edges, true);
+        tracked[l] = o.inliers >= config_.min_oriented_ratio * o.count;
       }
     }
     est = start;
@@ -287,6 +281,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   out.timings.refine_ms = ms_since(t);
 
   // Step 16: states and scores at the final poses.
+  for (Pose& T : est) T.linear() = renormalized(T.linear());
   const double dt = 1.0 / fps_;
   out.poses = est;
   out.states.resize(n);

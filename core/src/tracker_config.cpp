@@ -140,6 +140,7 @@ Fields config_fields(TrackerConfig& c) {
   f.add("device", c.device)
       .nest("edges", std::move(edges))
       .nest("engine", std::move(engine))
+      .add("oriented_grid", c.oriented_grid)
       .nest("grid", grid_fields(c.grid))
       .nest("recovery_grid", grid_fields(c.recovery_grid))
       .add("motion_model", c.motion_model)
@@ -147,8 +148,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("min_inlier_ratio", c.min_inlier_ratio)
       .add("max_score_px", c.max_score_px)
       .add("min_in_image", c.min_in_image)
-      .add("min_along_edge_ratio", c.min_along_edge_ratio)
-      .add("along_edge_deg", c.along_edge_deg)
+      .add("min_oriented_ratio", c.min_oriented_ratio)
       .add("switch_margin_px", c.switch_margin_px)
       .add("occlusion", c.occlusion)
       .add("alignment", c.alignment)
@@ -157,8 +157,6 @@ Fields config_fields(TrackerConfig& c) {
       .add("redetect", c.redetect)
       .nest("redetect_grid", grid_fields(c.redetect_grid))
       .add("redetect_score_px", c.redetect_score_px)
-      .add("return_cone_step_deg", c.return_cone_step_deg)
-      .add("return_cone_azimuths", c.return_cone_azimuths)
       .add("redetect_margin_px", c.redetect_margin_px)
       .nest("chain", std::move(chain))
       .nest("align", std::move(align))
@@ -180,12 +178,8 @@ void validate(const TrackerConfig& c, const std::string& where) {
     throw FormatError(where + ".alignment: expected \"chain\", \"links\" or \"none\", found \"" + c.alignment + "\"");
   if (c.refine_rounds < 0) throw FormatError(where + ".refine_rounds: must be >= 0");
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
-  if (!(c.return_cone_step_deg >= 0) || c.return_cone_azimuths < 1)
-    throw FormatError(where + ".return_cone_step_deg must be >= 0 and return_cone_azimuths >= 1");
-  if (!(c.min_along_edge_ratio >= 0 && c.min_along_edge_ratio <= 1))
-    throw FormatError(where + ".min_along_edge_ratio: must be in [0, 1]");
-  if (!(c.along_edge_deg > 0 && c.along_edge_deg <= 90))
-    throw FormatError(where + ".along_edge_deg: must be in (0, 90] degrees");
+  if (!(c.min_oriented_ratio >= 0 && c.min_oriented_ratio <= 1))
+    throw FormatError(where + ".min_oriented_ratio: must be in [0, 1]");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
     throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }

@@ -188,31 +188,6 @@ TEST(Engine, OwnSamplesScoreZeroAndShiftedScoreAboutThree) {
   }
 }
 
-TEST(Engine, AlongEdgeCountTakesTheEdgeDirectionAcrossTheDistanceGradient) {
-  // One vertical edge at x = 320: samples running along it agree, samples across it do not,
-  // except on the edge pixel itself; samples beyond inlier_px never count.
-  cv::Mat edges(480, 640, CV_8U, cv::Scalar(255));
-  edges.col(320).setTo(0);
-  cv::Mat D;
-  cv::distanceTransform(edges, D, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-  std::vector<ContourSample> along, across, far;
-  for (int y = 100; y < 200; y += 5)
-    for (int dx : {-3, -1, 1, 3}) {
-      along.push_back({Eigen::Vector2f(320.f + dx, y), Eigen::Vector2f(0.f, 1.f), Eigen::Vector3f::Zero(), 1.f});
-      across.push_back({Eigen::Vector2f(320.f + dx, y), Eigen::Vector2f(1.f, 0.f), Eigen::Vector3f::Zero(), 1.f});
-      far.push_back({Eigen::Vector2f(320.f + 10 * dx, y), Eigen::Vector2f(0.f, 1.f), Eigen::Vector3f::Zero(), 1.f});
-    }
-  const float cos2 = orientation_cos2(30.0);
-  ChamferScore a = along_edge_count(along, D, 8.0, cos2), b = along_edge_count(across, D, 8.0, cos2),
-               c = along_edge_count(far, D, 8.0, cos2);
-  EXPECT_EQ(a.count, static_cast<int>(along.size()));
-  EXPECT_EQ(a.inliers, a.count);
-  EXPECT_EQ(b.inliers, 0);
-  EXPECT_EQ(c.inliers, 0);
-  across.push_back({Eigen::Vector2f(320.f, 150.f), Eigen::Vector2f(1.f, 0.f), Eigen::Vector3f::Zero(), 1.f});
-  EXPECT_EQ(along_edge_count(across, D, 8.0, cos2).inliers, 1) << "on the edge pixel there is no gradient: it agrees";
-}
-
 TEST(Engine, AMovedEngineScoresAsBefore) {
   // The backends share the engine's tables: moving the engine must not leave them behind.
   std::mt19937 rng(test::test_seed() + 4);

@@ -268,6 +268,11 @@ def test_arm_vanishes_and_comes_back(plain_pair):
     # grid and recovery_grid A = B = 0 gives the same poses, bit for bit (see the fast variant below).
     run = _vanish_run(plain_pair, {"lost_after_s": 0.2})
     _check_vanish_and_recovery(run)
+    # Filled links compose their parents' rotations frame after frame: the round-off must not build up
+    # (it did, along the chain, until the rotations blew up over a 90-frame sequence).
+    R = np.array([s["poses"] for s in run["steps"]])[..., :3, :3]
+    drift = np.abs(np.einsum("...ji,...jk->...ik", R, R) - np.eye(3)).max()
+    assert drift < 1e-12, drift
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -161,14 +161,6 @@ struct ChamferScore {
 };
 ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
                                const cv::Mat* direction = nullptr, float orientation_cos2 = 0.f);
-// How many of a template's samples (`count`: those on a pixel with all four
-// neighbours in the image) lie within inlier_px of an edge that runs along
-// their contour (`inliers`), the edge's direction taken across the distance
-// image's gradient there: the nearest edge runs across it, and a sample on
-// an edge pixel, where the gradient vanishes, agrees. Needs no edge-direction
-// image (the tracker's test of tracked links). `score`: inliers / count.
-ChamferScore along_edge_count(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
-                              float orientation_cos2);
 // How many samples fall on a pixel of a width x height image.
 int samples_inside(const std::vector<ContourSample>& samples, int width, int height);
 

@@ -34,6 +34,10 @@ Eigen::Matrix3d rotation_between(const Eigen::Vector3d& from, const Eigen::Vecto
 // The rigid motion that turns by R about the point p (x -> R (x - p) + p).
 Pose rotation_about(const Eigen::Matrix3d& R, const Eigen::Vector3d& p);
 
+// The rotation nearest R for R within round-off of one (products of many
+// rotations drift; the drift compounds along a chain of filled links).
+Eigen::Matrix3d renormalized(const Eigen::Matrix3d& R);
+
 // Rotation from an axis-angle vector (so(3) exponential map) and back.
 Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w);
 Eigen::Vector3d log_so3(const Eigen::Matrix3d& R);

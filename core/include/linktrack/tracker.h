@@ -69,15 +69,13 @@ inline RefineParams tracker_refine_defaults() {
 // nothing).
 struct TrackerConfig {
   std::string device;  // "" = default Vulkan device, a device name, or "cpu"
-  EdgeParams edges;  // directions are computed when engine.orientation_deg < 90
-  // Oriented matching is off by default here (90): on the sequences measured
-  // so far the loop's thresholds and its chain fit, set for the plain score,
-  // lost more than the sharper grid search gained (see the README).
-  EngineParams engine = [] {
-    EngineParams p;
-    p.orientation_deg = 90.0;
-    return p;
-  }();
+  EdgeParams edges;  // directions are computed when oriented_grid or min_oriented_ratio is on
+  EngineParams engine;
+  // The grid search and re-detection with oriented matching (engine.orientation_deg).
+  // Off by default: on the sequences measured so far the loop's thresholds
+  // and its chain fit, set for the plain score, lost more than the sharper
+  // grid search gained (see the README).
+  bool oriented_grid = false;
   ViewpointGrid grid{3, 3, 2.0, Pivot::MeshCentre};           // the per-frame search
   ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
   // Prediction: "velocity" extrapolates each link's last motion (damped),
@@ -92,16 +90,16 @@ struct TrackerConfig {
   // ... and at least this fraction of its template's samples inside the
   // image (a link mostly outside it matches whatever edges the rest hits).
   double min_in_image = 0.5;
-  // ... and, when > 0, at its fitted pose at least this fraction of its
-  // samples within inlier_px of an edge that runs within along_edge_deg of
-  // the sample's contour (along_edge_count()): over texture nearly every
-  // sample is near some edge, few near one of its own direction. Off by
-  // default: at 0.47 it tracked 62.3 % of the in-view link-frames of 15
-  // sequences (the sample and 14 synthetic ones) against 59.3 % without, but
-  // true poses score 0.47-0.57 at 320x240 (crease samples with no edge of
-  // their own), so clean base links went untracked; at 0.40, 58.9 %.
-  double min_along_edge_ratio = 0.0;
-  double along_edge_deg = 30.0;
+  // ... and, at its fitted pose, at least this fraction of its samples
+  // inliers of the oriented score (engine.orientation_deg, the edges'
+  // directions): over texture nearly every sample is near some edge, few near
+  // one running along its contour. Off (0) by default: over 15 sequences at
+  // 640x480 (the sample and 14 synthetic ones) 0.45 tracked 63.5 % of the
+  // in-view link-frames and 0.35 61.2 %, against 59.3 % without, but true
+  // poses keep only 0.40-0.46 of their samples at 30 degrees in the worst
+  // frames (creases with no edge of their own), and at 320x240 the links
+  // found again after the arm vanished went untracked.
+  double min_oriented_ratio = 0.0;
   // The grid's best replaces the prediction only when it scores better by
   // this much (px): on a flat score the prediction is the better guess.
   double switch_margin_px = 0.05;
@@ -118,13 +116,6 @@ struct TrackerConfig {
   bool redetect = true;
   ViewpointGrid redetect_grid{6, 6, 4.0, Pivot::Proximal};
   double redetect_score_px = 3.0;
-  // When > 0, a link coming back into view is searched over every bend its
-  // joint allows (rings this many degrees apart, at return_cone_azimuths
-  // directions) rather than on the redetect grid about its guessed pose.
-  // Off by default: it re-acquires the sample's link5 where the grid does
-  // not, but over 15 sequences it tracked 59.3 % against 60.7 %.
-  double return_cone_step_deg = 0.0;
-  int return_cone_azimuths = 12;
   double redetect_margin_px = 0.5;
   bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
   // The chain fit starts from the grid's best rotations of tracked links
