@@ -280,8 +280,12 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   }
   out.timings.refine_ms = ms_since(t);
 
-  // Step 16: states and scores at the final poses.
-  for (Pose& T : est) T.linear() = renormalized(T.linear());
+  // Step 16: states and scores at the final poses. A pose that came out
+  // non-finite (a degenerate fit) keeps the last one and is not tracked.
+  for (int l = 0; l < n; ++l) {
+    if (!est[l].matrix().allFinite()) est[l] = poses_[l], tracked[l] = false;
+    est[l].linear() = renormalized(est[l].linear());
+  }
   const double dt = 1.0 / fps_;
   out.poses = est;
   out.states.resize(n);
