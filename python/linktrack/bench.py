@@ -11,6 +11,12 @@ thread and on all threads.
 reports the per-frame latency split by stage, frames per second and the
 accuracy of the last run.
 
+``linktrack bench accuracy`` tracks a set of generated sequences (the
+scenarios of the evaluation, another arm model among them, at seeds nobody
+tuned to) and reports each one's in-view success and their mean with its
+standard error: one sequence is too few to compare two configurations by,
+as a tracker's failures come in runs.
+
 Both default to the shared sample (``../shared/data/sample-snake8``, found as
 ``linktrack demo`` finds it); without it they generate a synthetic sequence
 (:func:`linktrack.synth.generate`: an arm from
@@ -518,10 +524,96 @@ def run_track(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# Accuracy over generated sequences
+
+# (scenario, links) of the generated set, in turn: every scenario of the
+# evaluation, two combined, and another arm model (6 links).
+ACCURACY_SET = (("basic", 8), ("occluder", 8), ("leaving", 8), ("clutter", 8), ("fast", 8), ("rig", 8),
+                ("basic,lighting", 8), ("clutter,rig", 6))
+
+
+def _accuracy_specs(sequences: int, seed: int) -> list[dict]:
+    return [{"scenario": ACCURACY_SET[i % len(ACCURACY_SET)][0], "links": ACCURACY_SET[i % len(ACCURACY_SET)][1],
+             "seed": seed + i} for i in range(sequences)]
+
+
+def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, config: str | None = None,
+                   cache: str | None = None, width: int = 640, height: int = 480, progress=None) -> dict:
+    """Tracks `sequences` generated sequences (ACCURACY_SET in turn, seeds seed, seed+1, ...).
+
+    cache: a folder that keeps the generated sequences, so that another
+    configuration runs on the same set (each is generated when missing);
+    without it they go to a temporary folder. progress: called with each
+    sequence's row as it finishes. Returns a dict: rows (scenario, links,
+    seed, dir, success, t_median_mm, out_of_view_add_mm, step_ms),
+    mean_success, stderr_success, config.
+    """
+    from . import synth
+    from .evaluation import evaluate_poses
+    from .tracking import track_sequence
+    if sequences < 1 or frames < 2:
+        raise ValueError(f"bench accuracy: need at least 1 sequence of at least 2 frames, got {sequences} x {frames}")
+    cfg = json.dumps(_config_dict(config))
+    root = cache or tempfile.mkdtemp(prefix="linktrack-bench-accuracy-")
+    rows = []
+    try:
+        for spec in _accuracy_specs(sequences, seed):
+            name = f"{spec['scenario'].replace(',', '+')}-{spec['links']}links-seed{spec['seed']}-{frames}f-{width}x{height}"
+            path = os.path.join(root, name)
+            if not os.path.isfile(os.path.join(path, "sequence.json")):
+                synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
+            r = track_sequence(path, config=cfg, quiet=True)
+            o = evaluate_poses(r["sequence"], r["poses"], r["states"])["overall"]
+            row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
+                       out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
+                       step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
+            rows.append(row)
+            if progress:
+                progress(row)
+    finally:
+        if cache is None:
+            shutil.rmtree(root, ignore_errors=True)
+    success = np.array([np.nan if r["success"] is None else r["success"] for r in rows], float)
+    ok = success[np.isfinite(success)]
+    return {"rows": rows, "config": config or "defaults", "frames": frames, "machine": machine(),
+            "mean_success": float(ok.mean()) if ok.size else None,
+            "stderr_success": float(ok.std(ddof=1) / np.sqrt(ok.size)) if ok.size > 1 else None}
+
+
+def _accuracy_row(r: dict) -> str:
+    def num(x, spec):
+        return "-" if x is None or not np.isfinite(x) else format(x, spec)
+    succ = "-" if r["success"] is None else f"{100 * r['success']:.1f}%"
+    return (f"{r['scenario']:<18}{r['links']:>6}{r['seed']:>7}{succ:>10}{num(r['t_median_mm'], '.1f'):>10}"
+            f"{num(r['out_of_view_add_mm'], '.1f'):>12}{num(r['step_ms'], '.1f'):>9}")
+
+
+ACCURACY_HEADER = (f"{'scenario':<18}{'links':>6}{'seed':>7}{'success':>10}{'t mm':>10}{'out ADD mm':>12}"
+                   f"{'ms':>9}\n" + "-" * 72)
+
+
+def run_accuracy(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    print(f"{args.sequences} generated sequences of {args.frames} frames (seeds {args.seed}-"
+          f"{args.seed + args.sequences - 1}), config: {args.config or 'defaults'}")
+    print("success: in-view link-frames (at least half inside the image) with ADD < 10% of the link's diameter; "
+          "t: median translation error in view; out ADD: median ADD of links out of view")
+    print(ACCURACY_HEADER, flush=True)
+    r = bench_accuracy(args.sequences, args.frames, args.seed, args.config, args.cache,
+                       progress=lambda row: print(_accuracy_row(row), flush=True))
+    print("-" * 72)
+    if r["mean_success"] is not None:
+        se = "" if r["stderr_success"] is None else f" +- {100 * r['stderr_success']:.1f} (standard error)"
+        print(f"mean in-view success {100 * r['mean_success']:.1f}%{se} over {len(r['rows'])} sequences")
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # Command line
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="benchmarks: the template engine, the tracker",
+    p = sub.add_parser("bench", help="benchmarks: the template engine, the tracker, its accuracy",
                        description="Benchmarks behind the speed claims. Results are checked before they are timed.")
     p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
     bs = p.add_subparsers(dest="bench", metavar="BENCH")
@@ -553,3 +645,14 @@ def register(sub) -> None:
     t.add_argument("--frames", type=int_at_least(1), help="the first N frames only (default: all)")
     t.add_argument("--device", help="Vulkan device name, or 'cpu' for the C++ reference (default: the config's)")
     t.set_defaults(func=run_track)
+
+    a = bs.add_parser("accuracy", help="the tracker's accuracy over a set of generated sequences",
+                      description="Generates sequences over the evaluation's scenarios (another arm model among "
+                                  "them) at fixed seeds, tracks each and prints its in-view success, then the "
+                                  "mean with its standard error. --cache keeps the sequences for the next run.")
+    a.add_argument("--sequences", type=int_at_least(1), default=16, help="how many (default 16)")
+    a.add_argument("--frames", type=int_at_least(2), default=90, help="frames per sequence (default 90)")
+    a.add_argument("--seed", type=int_at_least(0), default=1000, help="first seed (default 1000)")
+    a.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
+    a.add_argument("--cache", metavar="DIR", help="keep the generated sequences here and reuse them")
+    a.set_defaults(func=run_accuracy)

@@ -1,9 +1,11 @@
-"""linktrack bench engine / bench track: they run, check before timing, and print their fields.
+"""linktrack bench engine / track / accuracy: they run, check before timing, and print their fields.
 
 Tiny settings (a 3x3 grid, two runs, a few frames) keep this fast; the
 figures themselves are not judged here (speed claims are the benchmarks' job).
 """
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pytest
@@ -53,6 +55,27 @@ def test_bench_track_on_the_sample(sample_dir, capsys):
     for field in ("edges", "match", "align", "fill", "refine", "engine upload", "engine dispatch",
                   "engine readback", "total", "frames per second", "device: ", "success", "median translation"):
         assert field in out, f"'{field}' missing from:\n{out}"
+
+
+def test_bench_accuracy_generates_tracks_and_reuses_its_set(tmp_path, capsys):
+    cache = str(tmp_path / "set")
+    rc, out, err = run(["accuracy", "--sequences", "2", "--frames", "4", "--seed", "7", "--cache", cache], capsys)
+    assert rc == 0, err
+    assert "basic" in out and "occluder" in out and "mean in-view success" in out and "standard error" in out
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "set").glob("*/sequence.json")}
+    r = bench.bench_accuracy(2, 4, 7, cache=cache, width=640, height=480)
+    assert len(stamps) == 2 and all(p.stat().st_mtime_ns == t for p, t in stamps.items()), "generated anew"
+    assert [row["scenario"] for row in r["rows"]] == ["basic", "occluder"] and [row["seed"] for row in r["rows"]] == [7, 8]
+    succ = [row["success"] for row in r["rows"]]
+    assert all(0.0 <= v <= 1.0 for v in succ)
+    assert r["mean_success"] == pytest.approx(np.mean(succ))
+    assert r["stderr_success"] == pytest.approx(np.std(succ, ddof=1) / np.sqrt(2))
+    # The same set, tracked again: the same figures.
+    assert f"{100 * r['mean_success']:.1f}%" in out
+    assert sorted(p.name for p in (tmp_path / "set").iterdir()) == sorted(
+        os.path.basename(row["dir"]) for row in r["rows"])
+    # Another arm model comes in the set: its 6-link entry.
+    assert ("clutter,rig", 6) in bench.ACCURACY_SET
 
 
 def test_bench_engine_without_the_sample_generates_an_arm(monkeypatch, capsys):
