@@ -93,12 +93,15 @@ struct TrackerConfig {
   // ... and, at its fitted pose, at least this fraction of its samples
   // inliers of the oriented score (engine.orientation_deg, the edges'
   // directions): over texture nearly every sample is near some edge, few near
-  // one running along its contour. Off (0) by default: over 15 sequences at
-  // 640x480 (the sample and 14 synthetic ones) 0.45 tracked 63.5 % of the
-  // in-view link-frames and 0.35 61.2 %, against 59.3 % without, but true
-  // poses keep only 0.40-0.46 of their samples at 30 degrees in the worst
-  // frames (creases with no edge of their own), and at 320x240 the links
-  // found again after the arm vanished went untracked.
+  // one running along its contour. Off (0) by default. At 640x480, 0.45
+  // (at engine.orientation_deg 30) raised the in-view success of 16
+  // generated sequences (`linktrack bench accuracy`) by 7.3 +- 4.0 points
+  // (paired, better on 12), and of 21 others by 4-7; but true poses keep
+  // only 0.40-0.46 of their samples in the worst frames (creases with no edge
+  // of their own), and at 320x240 it dropped correct links, whose filled
+  // poses then did worse: after the arm vanished and came back the base
+  // links ended 67 mm off instead of 18. At 45 degrees, 0.5 is safe there
+  // but gains 1.7 +- 1.9 points.
   double min_oriented_ratio = 0.0;
   // The grid's best replaces the prediction only when it scores better by
   // this much (px): on a flat score the prediction is the better guess.
