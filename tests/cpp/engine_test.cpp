@@ -378,24 +378,6 @@ TEST(ContourBounds, CertainSegmentsKeepTheirClassAtEveryHypothesis) {
   }
   EXPECT_GT(far_shorts, 0u) << "far away, some segments should be short at every hypothesis";
 }
-TEST(Viewpoints, JointConeCoversEveryAllowedBendAboutTheProximalPoint) {
-  std::mt19937 rng(test::test_seed() + 3);
-  const Pose T = test::random_pose_in_view(rng);
-  const Eigen::Vector3d proximal(0, 0, -0.04), axis(0, 0, 1);
-  const Eigen::Vector3d parent_axis = test::perturb(rng, T, 25.0, 0.0).linear() * axis;
-  const auto H = joint_cone_hypotheses(T, proximal, axis, parent_axis, 30.0, 5.0, 12);
-  ASSERT_EQ(H.size(), 1u + 6u * 12u);
-  std::vector<double> leans;
-  for (const Pose& h : H) {
-    EXPECT_LT((h * proximal - T * proximal).norm(), 1e-12);  // turned about the joint
-    const Eigen::Vector3d a = h.linear() * axis;
-    const Eigen::Vector3d c = parent_axis.normalized();
-    leans.push_back(std::atan2(a.cross(c).norm(), a.dot(c)) * 180 / M_PI);  // atan2: exact near 0
-  }
-  EXPECT_NEAR(leans[0], 0.0, 1e-6);
-  for (size_t i = 1; i < H.size(); ++i) EXPECT_NEAR(leans[i], 5.0 * (1 + (i - 1) / 12), 1e-6) << i;
-  EXPECT_THROW_MSG(joint_cone_hypotheses(T, proximal, axis, parent_axis, 30.0, 0.0, 12), FormatError, "step_deg");
-}
 
 TEST(Viewpoints, GridAroundPredictedPose) {
   Pose T = Pose::Identity();

@@ -33,15 +33,4 @@ Eigen::Vector3d grid_pivot(const Link& link, Pivot pivot);
 std::vector<Pose> viewpoint_hypotheses(const Pose& T_cam_link_predicted, const Eigen::Vector3d& pivot_link,
                                        const ViewpointGrid& grid);
 
-// Every direction a joint allows: the link turned about its proximal point
-// (pivot_link) so that its axis (axis_link, link frame) leans from
-// `parent_axis` (the parent's axis, in T's frame) by 0, step, 2 step, ... up
-// to max_deg, at `azimuths` directions around it; the roll is the minimal
-// turn's from T. The first pose has the axis along the parent's. For a link
-// coming back into view, whose guessed pose may be off by more than any
-// grid around it would cover.
-std::vector<Pose> joint_cone_hypotheses(const Pose& T, const Eigen::Vector3d& pivot_link,
-                                        const Eigen::Vector3d& axis_link, const Eigen::Vector3d& parent_axis,
-                                        double max_deg, double step_deg, int azimuths);
-
 }  // namespace linktrack
