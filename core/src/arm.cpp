@@ -162,6 +162,13 @@ int Arm::parent_link(int link) const {
   return j < 0 ? -1 : joints_[j].parent;
 }
 
+std::vector<int> Arm::subtree(int link) const {
+  std::vector<int> out{link};
+  for (size_t q = 0; q < out.size(); ++q)
+    for (int jk : child_joints_[out[q]]) out.push_back(joints_[jk].child);
+  return out;
+}
+
 void Arm::to_json(const std::string& path) const {
   namespace fs = std::filesystem;
   const fs::path dir = fs::absolute(fs::path(detail::dirname(path)));

@@ -427,10 +427,7 @@ int enforce_joint_limits(const Arm& arm, std::vector<Pose>& T) {
     if ((in - a).squaredNorm() < 1e-24) continue;
     // Turn c and everything hanging from it rigidly about c's proximal point.
     const Pose turn = rotation_about(rotation_between(a, in), T[c] * link.proximal);
-    std::vector<int> subtree{c};
-    for (size_t q = 0; q < subtree.size(); ++q)
-      for (int jk : arm.child_joints(subtree[q])) subtree.push_back(arm.joints()[jk].child);
-    for (int i : subtree) T[i] = turn * T[i];
+    for (int i : arm.subtree(c)) T[i] = turn * T[i];
     ++turned;
   }
   return turned;

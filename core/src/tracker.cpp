@@ -37,11 +37,7 @@ const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
 // its orientation to R_world_link, then closes the chain.
 void swing(const Arm& arm, int l, const Eigen::Matrix3d& R_world_link, std::vector<Pose>& poses) {
   const Eigen::Matrix3d D = R_world_link * poses[l].linear().transpose();
-  for (int d = 0; d < arm.num_links(); ++d) {
-    int a = d;
-    while (a >= 0 && a != l) a = arm.parent_link(a);
-    if (a == l) poses[d].linear() = D * poses[d].linear();
-  }
+  for (int d : arm.subtree(l)) poses[d].linear() = D * poses[d].linear();
   poses = close_chain(arm, poses);
 }
 

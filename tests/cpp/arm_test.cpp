@@ -44,6 +44,19 @@ TEST(Arm, LoadsChain) {
   EXPECT_NEAR(arm.links()[0].length(), 0.08, 1e-12);
 }
 
+TEST(Arm, SubtreeIsALinkAndEverythingHangingFromIt) {
+  // A tree: a carries b and d, b carries c.
+  ArmFiles f;
+  Arm arm = Arm::from_json(f.write(arm_json(
+      "linkarm/1", R"([{"parent": "a", "child": "b"}, {"parent": "b", "child": "c"}, {"parent": "a", "child": "d"}])",
+      "meshes/cube.stl",
+      R"(, {"name": "d", "mesh": "meshes/cube.stl", "proximal": [0, 0, -0.04], "distal": [0, 0, 0.04]})")));
+  EXPECT_EQ(arm.subtree(0), (std::vector<int>{0, 1, 3, 2}));
+  EXPECT_EQ(arm.subtree(1), (std::vector<int>{1, 2}));
+  EXPECT_EQ(arm.subtree(2), (std::vector<int>{2}));
+  EXPECT_EQ(arm.subtree(3), (std::vector<int>{3}));
+}
+
 TEST(Arm, RoundTripsThroughToJson) {
   ArmFiles f;
   Arm arm = Arm::from_json(f.write(arm_json()));

@@ -56,6 +56,8 @@ class Arm {
   int parent_joint(int link) const { return parent_joint_[link]; }
   int parent_link(int link) const;
   const std::vector<int>& child_joints(int link) const { return child_joints_[link]; }
+  // `link` and every link hanging from it, parents before children.
+  std::vector<int> subtree(int link) const;
   // Links from the base outwards (every parent before its children).
   const std::vector<int>& order() const { return order_; }
 
