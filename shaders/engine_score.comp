@@ -1,22 +1,26 @@
 #version 450
-// Passes 2 and 3 of template scoring (method steps 9, 10 and 12): one
-// invocation per hypothesis, one dispatch for all links (workgroup y: the
-// link), after engine_classify.comp classified the uncertain segments of
-// every hypothesis. The links' tables are texel buffers: lanes read
-// different entries here, and texelFetch is a gather.
+// Template scoring (method steps 7 to 10 and 12): one invocation per
+// hypothesis, one dispatch for all links (workgroup y: the link). The links'
+// tables are texel buffers: lanes read different entries here, and
+// texelFetch is a gather.
 //
 // Shaped for SIMD devices that run both sides of every branch (lavapipe):
 // work is skipped only by loops that end early, so each pass loops over just
-// what it needs. Pass 2 loops over the lane's contour bits (the link's
-// certain contours merged with the classified bits of its uncertain
-// segments, see engine_classify.comp): projection, the samples of long
-// segments, a bit for short ones (without projecting those the host found
-// short at every hypothesis). Pass 3 walks the chains of short contour
+// what it needs. Pass 1 classifies only the segments whose class the host
+// could not decide for all of the link's hypotheses at once
+// (contour_bounds.h) and merges them with the certain contours. Pass 2 loops
+// over the lane's contour bits: projection, the samples of long segments, a
+// bit for short ones (without projecting those the host found short at
+// every hypothesis). Pass 3 walks the chains of short contour
 // segments and joins them into runs (claim 6). The distance image is a
 // texel buffer (texelFetch: a gather); the occlusion and orientation tests
 // are specialisation constants, compiled out when unused.
 //
-// Mirrors sample_contours() in core/include/linktrack/contours_impl.h and
+// Mirrors segment_is_contour() in core/include/linktrack/contours.h (a face
+// is front-facing when dot(n, c) > d for the camera centre c in the link
+// frame; a segment is a contour when it is a silhouette, faces disagreeing,
+// or a crease with a front face), sample_contours() in
+// core/include/linktrack/contours_impl.h and
 // score_one() in core/src/cpu/score_cpu.cpp: the same expressions (`precise`
 // so the compiler cannot fuse them differently), the same samples in the
 // same order, so the counts and the sums agree. Short edges are treated
@@ -38,11 +42,11 @@ layout(binding = 5) uniform samplerBuffer dist_tex;
 layout(binding = 6) uniform samplerBuffer occ_depth_tex;
 layout(binding = 7) uniform isamplerBuffer occ_label_tex;
 layout(std430, binding = 8) writeonly buffer Results { TemplateResult results[]; };
-layout(binding = 9, r32ui) uniform readonly uimageBuffer class_bits;  // engine_classify's output
+layout(binding = 9) uniform samplerBuffer planes_tex;  // per uncertain segment: its two faces' planes
 layout(binding = 10, r32ui) uniform uimageBuffer scratch;  // short contour segments not yet walked
 // Per word of a link's bit sets: certain contours, uncertain segments, the
-// position of its first uncertain segment in the classified bits, segments
-// short and visible at every hypothesis (contour_bounds.h).
+// position of its first uncertain segment in the link's list of them,
+// segments short and visible at every hypothesis (contour_bounds.h).
 layout(binding = 11) uniform usamplerBuffer bounds_tex;
 layout(binding = 12) uniform samplerBuffer dir_tex;  // per pixel: unit tangent of the nearest edge
 
@@ -115,28 +119,31 @@ void main() {
   r[0] = q0.x; r[1] = q0.y; r[2] = q0.z; t0 = q0.w;
   r[3] = q1.x; r[4] = q1.y; r[5] = q1.z; t1 = q1.w;
   r[6] = q2.x; r[7] = q2.y; r[8] = q2.z; t2 = q2.w;
+  vec3 c = texelFetch(poses, int(4u * g + 3u)).xyz;  // the camera centre in the link frame
   float s = pc.spacing_px;
   // Scratch slots: one per hypothesis, then a workgroup's worth per link for the idle
   // lanes of its last workgroup (they redo the last hypothesis).
   uint slot = live ? g : pc.total_hyps + link_id * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
   uint avail_base = slot * pc.words;
-  uint class_base = g * li.class_words;
 
-  // Pass 2: the lane's contour segments: samples of the long ones, bits for the short ones.
+  // Pass 1 within pass 2, word by word: the word's uncertain segments are
+  // classified, then its contour segments give samples of the long ones and
+  // bits for the short ones.
   for (uint w = 0u; w < li.words; ++w) {
     uvec4 bw = texelFetch(bounds_tex, int(li.bounds_base + w));
     uint bits = bw.x;
     uint uncertain = bw.y;
-    if (uncertain != 0u) {  // deposit the word's classified bits at its uncertain positions
-      uint sh = bw.z & 31u;
-      uint cls = imageLoad(class_bits, int(class_base + (bw.z >> 5))).x >> sh;
-      if (sh != 0u) cls |= imageLoad(class_bits, int(class_base + (bw.z >> 5) + 1u)).x << (32u - sh);
-      while (uncertain != 0u) {
-        uint j = uint(findLSB(uncertain));
-        uncertain &= uncertain - 1u;
-        bits |= (cls & 1u) << j;
-        cls >>= 1u;
-      }
+    for (uint p = bw.z; uncertain != 0u; ++p) {  // p: the position in the link's list
+      uint j = uint(findLSB(uncertain));
+      uncertain &= uncertain - 1u;
+      vec4 pl0 = texelFetch(planes_tex, int(2u * (li.plane_base + p)));
+      vec4 pl1 = texelFetch(planes_tex, int(2u * (li.plane_base + p) + 1u));
+      precise float e0 = pl0.x * c.x + pl0.y * c.y + pl0.z * c.z;
+      precise float e1 = pl1.x * c.x + pl1.y * c.y + pl1.z * c.z;
+      bool f0 = e0 > pl0.w;
+      bool f1 = e1 > pl1.w;
+      bool contour = p < li.crease_count ? (f0 || f1) : (f0 != f1);
+      bits |= contour ? 1u << j : 0u;
     }
     uint shorts = bits & bw.w;  // no need to project these to know
     bits &= ~bw.w;

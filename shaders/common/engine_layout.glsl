@@ -3,9 +3,6 @@
 #ifndef ENGINE_LAYOUT_GLSL
 #define ENGINE_LAYOUT_GLSL
 
-// Uncertain segments classified per dispatch of engine_classify.comp.
-#define CHUNK 256u
-
 struct TemplateResult {  // 16 bytes
   uint samples; uint inliers; float sum; float score;
 };
@@ -14,13 +11,9 @@ struct LinkInfo {  // 48 bytes
   uint seg_count; uint hyp_begin; uint hyp_count; uint words;
   uint vert_base; uint seg_base; uint adj_base;  // the link's first entries in the shared tables
   uint bounds_base;  // its first word in the frame's bounds (contour_bounds.h)
-  uint class_words;  // words per hypothesis of the classified bits (all links)
-  uint pad0; uint pad1; uint pad2;
-};
-
-struct ClassifyPush {  // 32 bytes
-  uint seg_base; uint seg_count; uint hyp_begin; uint hyp_count;
-  uint words; uint crease_count; uint pad1; uint pad2;
+  uint plane_base;  // its first uncertain segment in the frame's list of face planes
+  uint crease_count;  // how many of its uncertain segments are creases (they come first)
+  uint pad1; uint pad2;
 };
 
 struct ScorePush {  // 80 bytes

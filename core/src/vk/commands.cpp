@@ -30,8 +30,7 @@ void CommandBuffer::begin() {
 }
 
 void CommandBuffer::dispatch(const ComputePipeline& pipeline, uint32_t gx, uint32_t gy,
-                             uint32_t gz, const void* push, size_t push_bytes,
-                             const std::vector<uint32_t>& dynamic_offsets) {
+                             uint32_t gz, const void* push, size_t push_bytes) {
   if (!recording_) throw DeviceError("CommandBuffer::dispatch before begin()");
   if (push_bytes != pipeline.push_constant_bytes())
     throw DeviceError("pipeline " + pipeline.name() + " expects " +
@@ -39,8 +38,7 @@ void CommandBuffer::dispatch(const ComputePipeline& pipeline, uint32_t gx, uint3
                       std::to_string(push_bytes));
   vkCmdBindPipeline(cmd_, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.handle());
   VkDescriptorSet set = pipeline.descriptor_set();
-  vkCmdBindDescriptorSets(cmd_, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.layout(), 0, 1, &set,
-                          static_cast<uint32_t>(dynamic_offsets.size()), dynamic_offsets.data());
+  vkCmdBindDescriptorSets(cmd_, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.layout(), 0, 1, &set, 0, nullptr);
   if (push_bytes)
     vkCmdPushConstants(cmd_, pipeline.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0,
                        static_cast<uint32_t>(push_bytes), push);

@@ -5,14 +5,12 @@
 
 namespace linktrack::vk {
 
-constexpr uint32_t kChunk = 256;  // uncertain segments per engine_classify dispatch
 constexpr uint32_t kMaxSegments = 65535;  // vertex indices and segment indices are 16-bit
-constexpr uint32_t kUniformWindow = 65536;  // bytes a uniform-buffer binding may show
 
 struct LinkInfoGpu {
   uint32_t seg_count, hyp_begin, hyp_count, words;
   uint32_t vert_base, seg_base, adj_base, bounds_base;
-  uint32_t class_words, pad0, pad1, pad2;
+  uint32_t plane_base, crease_count, pad1, pad2;
 };
 static_assert(sizeof(LinkInfoGpu) == 48, "LinkInfo must match GLSL");
 
@@ -21,11 +19,6 @@ struct TemplateResultGpu {
   float sum, score;
 };
 static_assert(sizeof(TemplateResultGpu) == 16, "TemplateResult must match GLSL");
-
-struct ClassifyPushGpu {
-  uint32_t seg_base, seg_count, hyp_begin, hyp_count, words, crease_count, pad1, pad2;
-};
-static_assert(sizeof(ClassifyPushGpu) == 32, "ClassifyPush must match GLSL");
 
 struct ScorePushGpu {
   int32_t width, height;

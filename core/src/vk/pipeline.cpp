@@ -12,7 +12,6 @@ VkDescriptorType descriptor_type(Binding b) {
   switch (b) {
     case Binding::StorageBuffer: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     case Binding::UniformBuffer: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
-    case Binding::UniformBufferDynamic: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC;
     case Binding::UniformTexelBuffer: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
     case Binding::StorageTexelBuffer: return VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER;
   }
@@ -101,10 +100,10 @@ ComputePipeline::ComputePipeline(const Context& context, const uint32_t* spirv, 
   }
 }
 
-void ComputePipeline::bind(uint32_t binding, const Buffer& buffer, size_t range) {
+void ComputePipeline::bind(uint32_t binding, const Buffer& buffer) {
   if (binding >= num_buffers_ || is_texel(bindings_[binding]))
     throw DeviceError("pipeline " + name_ + " has no buffer binding " + std::to_string(binding));
-  VkDescriptorBufferInfo bi{buffer.handle(), 0, range ? range : VK_WHOLE_SIZE};
+  VkDescriptorBufferInfo bi{buffer.handle(), 0, VK_WHOLE_SIZE};
   VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
   w.dstSet = set_;
   w.dstBinding = binding;

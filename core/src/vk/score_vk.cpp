@@ -1,17 +1,18 @@
 // The device path of the template engine.
 //
-// At construction the vertices with their adjacency offsets, the segments'
-// vertex pairs and the adjacency lists of all links go into three texel
-// buffers. Per call the host bounds each link's camera centres and sorts its
+// At construction the segments' vertex pairs of all links go into a texel
+// buffer. Per call the host bounds each link's camera centres and sorts its
 // segments into certain contours, certain non-contours and uncertain ones
-// (contour_bounds.h); the uncertain ones' face planes (padded to whole
-// chunks, read through a dynamic uniform-buffer binding chunk by chunk), the
-// per-word bounds, the hypotheses (with their camera centres) and the
-// distance image (and optionally the occlusion and edge-direction images)
-// are uploaded;
-// engine_classify runs once per chunk of uncertain segments, engine_score
-// once for all links, engine_best once — one submission — and the
-// per-template results come back in one read.
+// (contour_bounds.h); uploaded are the uncertain ones' face planes, the
+// per-word bounds, the vertices with adjacency lists that keep
+// only the segments that can be contours in this call (the chain walk checks
+// every entry at each step, and most of a mesh's edges are certainly not
+// contours), the hypotheses (with their camera centres) and the distance
+// image (and optionally the occlusion and edge-direction images);
+// engine_score runs once for all links, engine_best once — one submission —
+// and the per-template results come back in one read. (Classifying the
+// uncertain segments inside engine_score, rather than in a kernel of its own
+// dispatched chunk by chunk, saves lavapipe about 0.1 ms per dispatch.)
 #include <algorithm>
 #include <chrono>
 #include <cstring>
@@ -19,7 +20,6 @@
 #include "linktrack/contour_bounds.h"
 #include "linktrack/error.h"
 #include "linktrack/spv/engine_best.spv.h"
-#include "linktrack/spv/engine_classify.spv.h"
 #include "linktrack/spv/engine_score.spv.h"
 #include "linktrack/vk/buffer.h"
 #include "linktrack/vk/buffer_view.h"
@@ -36,14 +36,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
-constexpr size_t kAlign = 256;  // a multiple of every device's minUniformBufferOffsetAlignment
-constexpr size_t kChunkBytes = vk::kChunk * 2 * 16;  // a chunk of uncertain segments' face planes
-static_assert(kChunkBytes % kAlign == 0, "chunks must start at aligned offsets");
-static_assert(kChunkBytes <= 16384, "a chunk must fit the smallest maxUniformBufferRange Vulkan allows");
-constexpr uint32_t kChunkWords = vk::kChunk / 32;
-
 struct LinkTables {
-  uint32_t vert_base, seg_base, adj_base;  // first entries in the texel buffers
+  uint32_t seg_base;  // first entry in the segment buffer
   uint32_t seg_count, words;
 };
 
@@ -53,8 +47,7 @@ class VulkanBackend : public ScoringBackend {
       : ctx_(vk::ContextOptions{device}), tables_(std::move(shared)) {
     const std::vector<ContourTable>& tables = *tables_;
     name_ = ctx_.info().name;
-    std::vector<float> verts;
-    std::vector<uint32_t> segs, adj;
+    std::vector<uint32_t> segs;
     for (size_t l = 0; l < tables.size(); ++l) {
       const ContourTable& t = tables[l];
       if (t.vertices.size() >= 65535 || t.segments.size() > vk::kMaxSegments)
@@ -65,23 +58,15 @@ class VulkanBackend : public ScoringBackend {
       LinkTables o{};
       o.seg_count = static_cast<uint32_t>(t.segments.size());
       o.words = t.words();
-      o.vert_base = static_cast<uint32_t>(verts.size() / 4);
+      // A vertex's adjacency is packed as first entry (< 2^20: at most two per segment) | count << 20.
       for (size_t v = 0; v < t.vertices.size(); ++v) {
-        const Eigen::Vector3f& p = t.vertices[v];
-        // Its adjacency: first entry (< 2^20: at most two per segment) | count << 20.
         const uint32_t count = t.vertex_offsets[v + 1] - t.vertex_offsets[v];
         if (count >= 4096)
           throw DeviceError("link " + std::to_string(l) + ": vertex " + std::to_string(v) + " meets " +
                             std::to_string(count) + " edges; the device path takes up to 4095 (use device='cpu')");
-        const uint32_t packed = t.vertex_offsets[v] | count << 20;
-        float adj_bits;
-        std::memcpy(&adj_bits, &packed, 4);
-        verts.insert(verts.end(), {p.x(), p.y(), p.z(), adj_bits});
       }
       o.seg_base = static_cast<uint32_t>(segs.size());
       for (const PackedSegment& s : t.segments) segs.push_back(s.v0 | ((s.v1 & kVertexMask) << 16));
-      o.adj_base = static_cast<uint32_t>(adj.size());
-      adj.insert(adj.end(), t.vertex_segments.begin(), t.vertex_segments.end());
       links_tables_.push_back(o);
       max_words_ = std::max(max_words_, o.words);
     }
@@ -90,20 +75,15 @@ class VulkanBackend : public ScoringBackend {
       buffer.copy_from_cpu(data, bytes);
       view = vk::BufferView(ctx_, buffer, f);
     };
-    texel_table(verts_, verts_view_, verts.data(), verts.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
     texel_table(segs_, segs_view_, segs.data(), segs.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
-    texel_table(adj_, adj_view_, adj.data(), adj.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
 
     // Small workgroups on CPU devices keep both cores busy with few hypotheses.
     wg_ = ctx_.info().type == "cpu" ? std::max(1u, ctx_.info().subgroup_size) : 64u;
     using B = vk::Binding;
-    classify_ = vk::ComputePipeline(ctx_, kEngineClassifySpv, sizeof kEngineClassifySpv,
-                                    {B::UniformBufferDynamic, B::UniformTexelBuffer, B::StorageTexelBuffer},
-                                    sizeof(vk::ClassifyPushGpu), "engine_classify", {{1, wg_}});
     const std::vector<B> score_bindings = {B::UniformTexelBuffer, B::UniformTexelBuffer, B::UniformTexelBuffer,
                                            B::StorageBuffer,      B::UniformTexelBuffer, B::UniformTexelBuffer,
                                            B::UniformTexelBuffer, B::UniformTexelBuffer, B::StorageBuffer,
-                                           B::StorageTexelBuffer, B::StorageTexelBuffer, B::UniformTexelBuffer,
+                                           B::UniformTexelBuffer, B::StorageTexelBuffer, B::UniformTexelBuffer,
                                            B::UniformTexelBuffer};
     // Variants: occlusion test (bit 0) and orientation test (bit 1) compiled in or out.
     for (uint32_t v = 0; v < 4; ++v)
@@ -114,11 +94,7 @@ class VulkanBackend : public ScoringBackend {
                                       {{0, v & 1}, {1, wg_}, {2, (v >> 1) & 1}});
     best_ = vk::ComputePipeline(ctx_, kEngineBestSpv, sizeof kEngineBestSpv, 3, sizeof(vk::ScorePushGpu),
                                 "engine_best");
-    for (auto& p : score_) {
-      p.bind(0, verts_view_);
-      p.bind(1, segs_view_);
-      p.bind(2, adj_view_);
-    }
+    for (auto& p : score_) p.bind(1, segs_view_);
     dummy_ = vk::Buffer(ctx_, 16);
     dummy_view_f_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SFLOAT);
     dummy_view_i_ = vk::BufferView(ctx_, dummy_, VK_FORMAT_R32_SINT);
@@ -141,10 +117,10 @@ class VulkanBackend : public ScoringBackend {
     std::vector<vk::LinkInfoGpu> info(n_links);
     std::vector<float> poses;
     std::vector<uint32_t> bounds;  // per word: certain contours, uncertain segments, first position, always short
-    std::vector<float> planes;     // the uncertain segments' face planes, each link's padded to whole chunks
-    // Per link: its first chunk, its uncertain segments and how many of them are creases.
-    std::vector<uint32_t> chunk_start(n_links), uncertain(n_links), creases(n_links);
-    uint32_t n_hyp = 0, max_class_words = 0;
+    std::vector<float> planes;     // per uncertain segment: the planes of its two faces
+    std::vector<float> verts;      // per vertex: position, its adjacency (first entry | count << 20)
+    std::vector<uint32_t> adj;     // the adjacency lists: the segments at each vertex that can be contours
+    uint32_t n_hyp = 0;
     for (uint32_t l = 0; l < n_links; ++l) {
       const LinkTables& o = links_tables_[l];
       const ContourTable& table = (*tables_)[l];
@@ -154,16 +130,28 @@ class VulkanBackend : public ScoringBackend {
                                    T.r[8], T.t[2], c[0], c[1], c[2], 0.f});
       }
       const ContourBounds cb = contour_bounds(table, hyps[l], in.camera, in.spacing_px, in.near_m);
-      info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words, o.vert_base, o.seg_base,
-                 o.adj_base, static_cast<uint32_t>(bounds.size() / 4), 0, 0, 0, 0};
+      info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words,
+                 static_cast<uint32_t>(verts.size() / 4), o.seg_base, static_cast<uint32_t>(adj.size()),
+                 static_cast<uint32_t>(bounds.size() / 4), 0, 0, 0, 0};
+      const uint32_t adj_base = info[l].adj_base;
+      for (size_t v = 0; v < table.vertices.size(); ++v) {
+        const uint32_t first = static_cast<uint32_t>(adj.size()) - adj_base;
+        for (uint32_t k = table.vertex_offsets[v]; k < table.vertex_offsets[v + 1]; ++k) {
+          const uint32_t j = table.vertex_segments[k];
+          if (((cb.contour[j >> 5] | cb.uncertain[j >> 5]) >> (j & 31)) & 1u) adj.push_back(j);
+        }
+        const uint32_t packed = first | (static_cast<uint32_t>(adj.size()) - adj_base - first) << 20;
+        float packed_bits;
+        std::memcpy(&packed_bits, &packed, 4);
+        const Eigen::Vector3f& p = table.vertices[v];
+        verts.insert(verts.end(), {p.x(), p.y(), p.z(), packed_bits});
+      }
       n_hyp += static_cast<uint32_t>(hyps[l].size());
       for (uint32_t w = 0; w < o.words; ++w) bounds.insert(bounds.end(), {cb.contour[w], cb.uncertain[w], cb.first[w], cb.always_short[w]});
-      chunk_start[l] = static_cast<uint32_t>(planes.size() * sizeof(float) / kChunkBytes);
-      uncertain[l] = static_cast<uint32_t>(cb.list.size());
-      creases[l] = cb.crease_count;
-      const size_t chunks = (cb.list.size() + vk::kChunk - 1) / vk::kChunk;
-      planes.resize(planes.size() + chunks * vk::kChunk * 8, 0.f);
-      float* dst = planes.data() + chunk_start[l] * vk::kChunk * 8;
+      info[l].plane_base = static_cast<uint32_t>(planes.size() / 8);
+      info[l].crease_count = cb.crease_count;
+      planes.resize(planes.size() + cb.list.size() * 8);
+      float* dst = planes.data() + info[l].plane_base * 8;
       for (uint32_t i : cb.list) {
         const PackedSegment& s = table.segments[i];
         std::copy(s.n0, s.n0 + 3, dst);
@@ -172,11 +160,9 @@ class VulkanBackend : public ScoringBackend {
         dst[7] = s.d1;
         dst += 8;
       }
-      // engine_classify writes whole chunks; engine_score may read one word past a link's last.
-      max_class_words = std::max(max_class_words, static_cast<uint32_t>(chunks) * kChunkWords + 1);
     }
-    for (auto& i : info) i.class_words = max_class_words;
-    if (planes.empty()) planes.resize(vk::kChunk * 8, 0.f);  // a valid binding even with nothing to classify
+    if (planes.empty()) planes.resize(8, 0.f);  // a valid binding even with nothing to classify
+    if (adj.empty()) adj.push_back(0);  // no segment can be a contour: still a valid binding
     const size_t n_results = static_cast<size_t>(n_links) * stride;
     const size_t image_bytes = static_cast<size_t>(W) * H * sizeof(float);
     links_.reserve(ctx_, info.size() * sizeof(vk::LinkInfoGpu));
@@ -184,13 +170,16 @@ class VulkanBackend : public ScoringBackend {
     best_buf_.reserve(ctx_, n_links * sizeof(int32_t));
     reserve_view(poses_, poses_view_, poses.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
     reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
-    reserve_view(class_bits_, class_bits_view_, size_t(n_hyp) * max_class_words * 4, VK_FORMAT_R32_UINT);
     reserve_view(bounds_, bounds_view_, bounds.size() * sizeof(uint32_t), VK_FORMAT_R32G32B32A32_UINT);
-    planes_.reserve(ctx_, planes.size() * sizeof(float));
+    reserve_view(verts_, verts_view_, verts.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
+    reserve_view(adj_, adj_view_, adj.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
+    reserve_view(planes_, planes_view_, planes.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
     reserve_view(scratch_, scratch_view_, (size_t(n_hyp) + wg_ * n_links) * max_words_ * 4, VK_FORMAT_R32_UINT);
     links_.copy_from_cpu(info);
     poses_.copy_from_cpu(poses);
     bounds_.copy_from_cpu(bounds);
+    verts_.copy_from_cpu(verts);
+    adj_.copy_from_cpu(adj);
     planes_.copy_from_cpu(planes);
     distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
     const bool occ = in.occlusion != nullptr;
@@ -207,12 +196,11 @@ class VulkanBackend : public ScoringBackend {
     }
     out.timings.upload_ms = ms_since(t_start);
 
-    // --- dispatch: classification per chunk, scoring per link, each link's best; one submission
+    // --- dispatch: scoring for all links, then each link's best; one submission
     const auto t_dispatch = Clock::now();
     vk::ComputePipeline& score = score_[(occ ? 1 : 0) + (orient ? 2 : 0)];
-    classify_.bind(0, planes_, kChunkBytes);
-    classify_.bind(1, poses_view_);
-    classify_.bind(2, class_bits_view_);
+    score.bind(0, verts_view_);
+    score.bind(2, adj_view_);
     score.bind(3, links_);
     score.bind(4, poses_view_);
     score.bind(5, distance_view_);
@@ -220,7 +208,7 @@ class VulkanBackend : public ScoringBackend {
     score.bind(7, occ ? occ_label_view_ : dummy_view_i_);
     score.bind(12, orient ? direction_view_ : dummy_view_rg_);
     score.bind(8, results_);
-    score.bind(9, class_bits_view_);
+    score.bind(9, planes_view_);
     score.bind(10, scratch_view_);
     score.bind(11, bounds_view_);
     best_.bind(0, links_);
@@ -244,16 +232,6 @@ class VulkanBackend : public ScoringBackend {
     pc.total_hyps = n_hyp;
     pc.orientation_cos2 = in.orientation_cos2;
     cmd_.begin();
-    for (uint32_t l = 0; l < n_links; ++l) {
-      const uint32_t groups = (info[l].hyp_count + wg_ - 1) / wg_;
-      for (uint32_t base = 0; base < uncertain[l]; base += vk::kChunk) {
-        vk::ClassifyPushGpu cp{base, std::min(vk::kChunk, uncertain[l] - base), info[l].hyp_begin,
-                               info[l].hyp_count, max_class_words, creases[l], 0, 0};
-        cmd_.dispatch(classify_, groups, 1, 1, &cp, sizeof cp,
-                      {static_cast<uint32_t>((chunk_start[l] + base / vk::kChunk) * kChunkBytes)});
-      }
-    }
-    cmd_.barrier();
     cmd_.dispatch(score, (stride + wg_ - 1) / wg_, n_links, 1, &pc, sizeof pc);
     cmd_.barrier();
     cmd_.dispatch(best_, n_links, 1, 1, &pc, sizeof pc);
@@ -292,14 +270,14 @@ class VulkanBackend : public ScoringBackend {
   SharedTables tables_;  // the host decides per call which segments need classifying
   std::vector<LinkTables> links_tables_;
   uint32_t max_words_ = 1;
-  uint32_t wg_ = 8;  // workgroup size of engine_classify and engine_score
+  uint32_t wg_ = 8;  // workgroup size of engine_score
   vk::Buffer verts_, segs_, adj_, planes_;
   vk::BufferView verts_view_, segs_view_, adj_view_;
-  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, class_bits_, scratch_, bounds_, direction_, dummy_;
-  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, class_bits_view_, scratch_view_, bounds_view_,
+  vk::Buffer links_, poses_, distance_, occ_depth_, occ_label_, results_, best_buf_, scratch_, bounds_, direction_, dummy_;
+  vk::BufferView poses_view_, distance_view_, occ_depth_view_, occ_label_view_, planes_view_, scratch_view_, bounds_view_,
       direction_view_;
   vk::BufferView dummy_view_f_, dummy_view_i_, dummy_view_rg_;
-  vk::ComputePipeline classify_, score_[4], best_;
+  vk::ComputePipeline score_[4], best_;
   vk::CommandBuffer cmd_;
   std::vector<vk::TemplateResultGpu> results_host_;
 };

@@ -25,11 +25,9 @@ class CommandBuffer {
   CommandBuffer& operator=(const CommandBuffer&) = delete;
 
   void begin();
-  // Binds the pipeline and its descriptor set (with the dynamic offsets of
-  // its dynamic uniform buffers, in binding order), pushes `push` and dispatches.
+  // Binds the pipeline and its descriptor set, pushes `push` and dispatches.
   void dispatch(const ComputePipeline& pipeline, uint32_t groups_x, uint32_t groups_y = 1,
-                uint32_t groups_z = 1, const void* push = nullptr, size_t push_bytes = 0,
-                const std::vector<uint32_t>& dynamic_offsets = {});
+                uint32_t groups_z = 1, const void* push = nullptr, size_t push_bytes = 0);
   // Makes every shader write before it visible to every shader read after it.
   void barrier();
   void fill(Buffer& buffer, uint32_t value);

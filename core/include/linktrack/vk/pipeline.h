@@ -1,6 +1,6 @@
 // A compute pipeline made from embedded SPIR-V, with its binding layout (set
-// 0, bindings 0..n-1, each a storage buffer, a uniform buffer (plain or with
-// a dynamic offset) or a uniform/storage texel buffer) and an optional
+// 0, bindings 0..n-1, each a storage buffer, a uniform buffer or a
+// uniform/storage texel buffer) and an optional
 // push-constant block. Resources are bound by binding index before
 // recording. Move-only.
 #pragma once
@@ -18,7 +18,7 @@
 
 namespace linktrack::vk {
 
-enum class Binding { StorageBuffer, UniformBuffer, UniformBufferDynamic, UniformTexelBuffer, StorageTexelBuffer };
+enum class Binding { StorageBuffer, UniformBuffer, UniformTexelBuffer, StorageTexelBuffer };
 
 struct SpecConstant {
   uint32_t id;
@@ -41,9 +41,8 @@ class ComputePipeline {
   ComputePipeline(const ComputePipeline&) = delete;
   ComputePipeline& operator=(const ComputePipeline&) = delete;
 
-  // Points a buffer binding at `buffer` (the whole of it, or `range` bytes:
-  // the window a dynamic uniform buffer shows at each dynamic offset).
-  void bind(uint32_t binding, const Buffer& buffer, size_t range = 0);
+  // Points a buffer binding at the whole of `buffer`.
+  void bind(uint32_t binding, const Buffer& buffer);
   // Points a texel-buffer binding at `view`.
   void bind(uint32_t binding, const BufferView& view);
 
