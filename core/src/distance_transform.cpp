@@ -7,10 +7,11 @@
 
 namespace linktrack::detail {
 
-void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat& at_edges, cv::Mat& distance,
-                             cv::Mat& nearest) {
-  CV_Assert(edges.type() == CV_8U && at_edges.type() == CV_32FC2 && at_edges.size() == edges.size() &&
-            at_edges.isContinuous());
+void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat* at_edges, cv::Mat& distance,
+                             cv::Mat* nearest) {
+  CV_Assert(edges.type() == CV_8U && (at_edges == nullptr) == (nearest == nullptr));
+  CV_Assert(!at_edges || (at_edges->type() == CV_32FC2 && at_edges->size() == edges.size() && at_edges->isContinuous()));
+  const bool carry = at_edges != nullptr;
   const int W = edges.cols, H = edges.rows;
   constexpr int kNone = std::numeric_limits<int>::max();
   // Down each column (a band of columns at a time, row by row, for the
@@ -21,7 +22,10 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
   std::vector<int>& g = g_kept;
   std::vector<int>& row_of = row_of_kept;
   g.resize(static_cast<size_t>(W) * H);
-  row_of.resize(static_cast<size_t>(W) * H);
+  // Without a value to carry, the nearest rows need not be kept: the first
+  // sweep's rows go where the second sweep puts the squared distances.
+  if (carry) row_of.resize(static_cast<size_t>(W) * H);
+  std::vector<int>& above = carry ? row_of : g;
   cv::parallel_for_(cv::Range(0, (W + 63) / 64), [&](const cv::Range& bands) {
     for (int band = bands.start; band < bands.end; ++band) {
       const int x0 = band * 64, x1 = std::min(W, x0 + 64);
@@ -29,7 +33,7 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
       std::fill(last, last + 64, -1);
       for (int y = 0; y < H; ++y) {
         const uchar* e = edges.ptr<uchar>(y);
-        int* r = &row_of[static_cast<size_t>(y) * W];
+        int* r = &above[static_cast<size_t>(y) * W];
         for (int x = x0; x < x1; ++x) {
           if (e[x]) last[x - x0] = y;
           r[x] = last[x - x0];
@@ -38,7 +42,7 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
       std::fill(last, last + 64, -1);
       for (int y = H - 1; y >= 0; --y) {
         const uchar* e = edges.ptr<uchar>(y);
-        int* r = &row_of[static_cast<size_t>(y) * W];
+        int* r = &above[static_cast<size_t>(y) * W];
         int* gy = &g[static_cast<size_t>(y) * W];
         for (int x = x0; x < x1; ++x) {
           int& below = last[x - x0];
@@ -53,15 +57,15 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
   });
   // Along each row: the lower envelope of the parabolas (x - q)^2 + g(q).
   distance.create(H, W, CV_32F);
-  nearest.create(H, W, CV_32FC2);
-  const cv::Vec2f* value = at_edges.ptr<cv::Vec2f>();
+  if (carry) nearest->create(H, W, CV_32FC2);
+  const cv::Vec2f* value = carry ? at_edges->ptr<cv::Vec2f>() : nullptr;
   cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
     std::vector<int> v(W);
     std::vector<float> z(W + 1), h(W);  // h: g(q) + q^2
     for (int y = rows.start; y < rows.end; ++y) {
       const int* gy = &g[static_cast<size_t>(y) * W];
       float* out = distance.ptr<float>(y);
-      cv::Vec2f* near = nearest.ptr<cv::Vec2f>(y);
+      cv::Vec2f* near = carry ? nearest->ptr<cv::Vec2f>(y) : nullptr;
       int k = -1;
       for (int q = 0; q < W; ++q) {
         if (gy[q] == kNone) continue;
@@ -79,14 +83,17 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
         z[k + 1] = std::numeric_limits<float>::infinity();
       }
       if (k < 0) {  // no column has an edge pixel: the image has none
-        for (int x = 0; x < W; ++x) out[x] = max_distance, near[x] = cv::Vec2f(0.f, 0.f);
+        for (int x = 0; x < W; ++x) {
+          out[x] = max_distance;
+          if (carry) near[x] = cv::Vec2f(0.f, 0.f);
+        }
         continue;
       }
       for (int x = 0, j = 0; x < W; ++x) {
         while (z[j + 1] < x) ++j;
         const int q = v[j];
         out[x] = std::min(max_distance, std::sqrt(static_cast<float>((x - q) * (x - q) + gy[q])));
-        near[x] = value[static_cast<size_t>(row_of[static_cast<size_t>(y) * W + q]) * W + q];
+        if (carry) near[x] = value[static_cast<size_t>(row_of[static_cast<size_t>(y) * W + q]) * W + q];
       }
     }
   });

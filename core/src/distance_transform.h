@@ -3,7 +3,9 @@
 // Huttenlocher's lower envelope of parabolas, row by row after an exact pass
 // down each column). OpenCV's precise transform gives no nearest pixel and
 // its labelled one is approximate and took 10 ms at 640x480; this gives both
-// in one go.
+// in one go, and without the nearest value it gives the same distances as
+// OpenCV's precise transform in about half the time on two cores (OpenCV's
+// runs on one).
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -13,8 +15,8 @@ namespace linktrack::detail {
 // edges: CV_8U, non-zero on edge pixels. distance: CV_32F, pixels, clamped at
 // max_distance. at_edges: CV_32FC2, a value per edge pixel; `nearest` gets,
 // at every pixel, the value of its nearest edge pixel ((0, 0) when the image
-// has none).
-void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat& at_edges, cv::Mat& distance,
-                             cv::Mat& nearest);
+// has none). Both null: the distance only.
+void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat* at_edges, cv::Mat& distance,
+                             cv::Mat* nearest);
 
 }  // namespace linktrack::detail

@@ -246,18 +246,14 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   group_edges(canny, params_.min_segment_px, r.edges, r.edge_pixels, r.segments, r.dropped_segments);
   r.group_ms = ms_since(t0);
 
-  // Exact Euclidean distance; with each pixel's nearest edge pixel when the
-  // directions are asked for (OpenCV's precise transform, otherwise: faster).
+  // Exact Euclidean distance; with each pixel's nearest edge tangent when the
+  // directions are asked for.
   t0 = Clock::now();
-  if (params_.directions) {
-    detail::edge_distance_transform(r.edges, static_cast<float>(params_.max_distance_px),
-                                    edge_tangents(r.edges, dx, dy), r.distance, r.direction);
-  } else {
-    cv::Mat background;
-    cv::bitwise_not(r.edges, background);  // distanceTransform measures to the nearest zero pixel
-    cv::distanceTransform(background, r.distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-    cv::min(r.distance, params_.max_distance_px, r.distance);
-  }
+  const float max_d = static_cast<float>(params_.max_distance_px);
+  if (params_.directions)
+    detail::edge_distance_transform(r.edges, max_d, &edge_tangents(r.edges, dx, dy), r.distance, &r.direction);
+  else
+    detail::edge_distance_transform(r.edges, max_d, nullptr, r.distance, nullptr);
   r.distance_ms = ms_since(t0);
 
   r.ok = true;

@@ -74,7 +74,7 @@ TEST(EdgeExtractor, DistanceIsExactEuclidean) {
     EXPECT_NEAR(r.distance.at<float>(240, edge_x - d), static_cast<float>(d), 0.05f) << d;
 }
 
-TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistanceStaysExact) {
+TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistancesAreExact) {
   // A bright square: near its left and right sides the tangent is vertical,
   // near its top and bottom horizontal.
   std::mt19937 rng(test::test_seed());
@@ -96,10 +96,17 @@ TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistanceStaysExact) {
   ASSERT_TRUE(a.ok && b.ok);
   EXPECT_TRUE(a.direction.empty());
   ASSERT_EQ(b.direction.type(), CV_32FC2);
-  // Both transforms are exact: the new one with nearest pixels against OpenCV's precise one.
-  double worst = 0;
-  cv::minMaxLoc(cv::abs(a.distance - b.distance), nullptr, &worst);
-  EXPECT_LT(worst, 1e-3);
+  // Both of the extractor's transforms (with and without the nearest tangent)
+  // are exact: against OpenCV's precise one, clamped alike.
+  cv::Mat background, reference;
+  cv::bitwise_not(a.edges, background);
+  cv::distanceTransform(background, reference, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  cv::min(reference, plain.max_distance_px, reference);
+  for (const cv::Mat* d : {&a.distance, &b.distance}) {
+    double worst = 0;
+    cv::minMaxLoc(cv::abs(*d - reference), nullptr, &worst);
+    EXPECT_LT(worst, 1e-3);
+  }
   // Every pixel's tangent is a unit vector, or zero (no edges at all).
   for (int y = 0; y < 480; y += 7)
     for (int x = 0; x < 640; x += 7) {
