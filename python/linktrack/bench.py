@@ -537,23 +537,37 @@ def _accuracy_specs(sequences: int, seed: int) -> list[dict]:
              "seed": seed + i} for i in range(sequences)]
 
 
+def _in_view_success(path: str, cfg: str) -> tuple[dict, dict]:
+    """Tracks one sequence with a configuration (JSON text): the tracking result and its overall figures."""
+    from .evaluation import evaluate_poses
+    from .tracking import track_sequence
+    r = track_sequence(path, config=cfg, quiet=True)
+    return r, evaluate_poses(r["sequence"], r["poses"], r["states"])["overall"]
+
+
 def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, config: str | None = None,
-                   cache: str | None = None, width: int = 640, height: int = 480, progress=None) -> dict:
+                   cache: str | None = None, width: int = 640, height: int = 480, progress=None,
+                   baseline: str | None = None) -> dict:
     """Tracks `sequences` generated sequences (ACCURACY_SET in turn, seeds seed, seed+1, ...).
 
     cache: a folder that keeps the generated sequences, so that another
     configuration runs on the same set (each is generated when missing);
-    without it they go to a temporary folder. progress: called with each
-    sequence's row as it finishes. Returns a dict: rows (scenario, links,
-    seed, dir, success, t_median_mm, out_of_view_add_mm, step_ms),
-    mean_success, stderr_success, config.
+    without it they go to a temporary folder. baseline: a second
+    configuration ("defaults" for the defaults) tracked on every sequence
+    too, for a paired comparison (one sequence swings by tens of points
+    between nearby configurations, so only the differences pair by pair
+    tell two apart). progress: called with each sequence's row as it
+    finishes. Returns a dict: rows (scenario, links, seed, dir, success,
+    t_median_mm, out_of_view_add_mm, step_ms, and with a baseline
+    baseline_success), mean_success, stderr_success, config; with a
+    baseline also baseline, paired (mean and standard error of success -
+    baseline_success, sequences better, worse).
     """
     from . import synth
-    from .evaluation import evaluate_poses
-    from .tracking import track_sequence
     if sequences < 1 or frames < 2:
         raise ValueError(f"bench accuracy: need at least 1 sequence of at least 2 frames, got {sequences} x {frames}")
     cfg = json.dumps(_config_dict(config))
+    base_cfg = None if baseline is None else json.dumps(_config_dict(None if baseline == "defaults" else baseline))
     root = cache or tempfile.mkdtemp(prefix="linktrack-bench-accuracy-")
     rows = []
     try:
@@ -562,11 +576,12 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
             path = os.path.join(root, name)
             if not os.path.isfile(os.path.join(path, "sequence.json")):
                 synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
-            r = track_sequence(path, config=cfg, quiet=True)
-            o = evaluate_poses(r["sequence"], r["poses"], r["states"])["overall"]
+            r, o = _in_view_success(path, cfg)
             row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
                        out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
                        step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
+            if base_cfg is not None:
+                row["baseline_success"] = _in_view_success(path, base_cfg)[1]["success"]
             rows.append(row)
             if progress:
                 progress(row)
@@ -575,21 +590,36 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
             shutil.rmtree(root, ignore_errors=True)
     success = np.array([np.nan if r["success"] is None else r["success"] for r in rows], float)
     ok = success[np.isfinite(success)]
-    return {"rows": rows, "config": config or "defaults", "frames": frames, "machine": machine(),
-            "mean_success": float(ok.mean()) if ok.size else None,
-            "stderr_success": float(ok.std(ddof=1) / np.sqrt(ok.size)) if ok.size > 1 else None}
+    out = {"rows": rows, "config": config or "defaults", "frames": frames, "machine": machine(),
+           "mean_success": float(ok.mean()) if ok.size else None,
+           "stderr_success": float(ok.std(ddof=1) / np.sqrt(ok.size)) if ok.size > 1 else None}
+    if base_cfg is not None:
+        d = np.array([r["success"] - r["baseline_success"] for r in rows
+                      if r["success"] is not None and r["baseline_success"] is not None], float)
+        out["baseline"] = baseline
+        out["paired"] = {"n": int(d.size), "mean": float(d.mean()) if d.size else None,
+                         "stderr": float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else None,
+                         "better": int((d > 0).sum()), "worse": int((d < 0).sum())}
+    return out
 
 
 def _accuracy_row(r: dict) -> str:
     def num(x, spec):
         return "-" if x is None or not np.isfinite(x) else format(x, spec)
-    succ = "-" if r["success"] is None else f"{100 * r['success']:.1f}%"
-    return (f"{r['scenario']:<18}{r['links']:>6}{r['seed']:>7}{succ:>10}{num(r['t_median_mm'], '.1f'):>10}"
+
+    def pct(x):
+        return "-" if x is None else f"{100 * x:.1f}%"
+    line = (f"{r['scenario']:<18}{r['links']:>6}{r['seed']:>7}{pct(r['success']):>10}{num(r['t_median_mm'], '.1f'):>10}"
             f"{num(r['out_of_view_add_mm'], '.1f'):>12}{num(r['step_ms'], '.1f'):>9}")
+    if "baseline_success" in r:
+        line += f"{pct(r['baseline_success']):>11}"
+    return line
 
 
-ACCURACY_HEADER = (f"{'scenario':<18}{'links':>6}{'seed':>7}{'success':>10}{'t mm':>10}{'out ADD mm':>12}"
-                   f"{'ms':>9}\n" + "-" * 72)
+def _accuracy_header(baseline: bool) -> str:
+    head = (f"{'scenario':<18}{'links':>6}{'seed':>7}{'success':>10}{'t mm':>10}{'out ADD mm':>12}{'ms':>9}"
+            + (f"{'baseline':>11}" if baseline else ""))
+    return head + "\n" + "-" * len(head)
 
 
 def run_accuracy(args: argparse.Namespace) -> int:
@@ -598,13 +628,21 @@ def run_accuracy(args: argparse.Namespace) -> int:
           f"{args.seed + args.sequences - 1}), config: {args.config or 'defaults'}")
     print("success: in-view link-frames (at least half inside the image) with ADD < 10% of the link's diameter; "
           "t: median translation error in view; out ADD: median ADD of links out of view")
-    print(ACCURACY_HEADER, flush=True)
+    if args.baseline:
+        print(f"baseline: {args.baseline}, tracked on every sequence too (column 'baseline')")
+    header = _accuracy_header(bool(args.baseline))
+    print(header, flush=True)
     r = bench_accuracy(args.sequences, args.frames, args.seed, args.config, args.cache,
-                       progress=lambda row: print(_accuracy_row(row), flush=True))
-    print("-" * 72)
+                       progress=lambda row: print(_accuracy_row(row), flush=True), baseline=args.baseline)
+    print("-" * len(header.splitlines()[0]))
     if r["mean_success"] is not None:
         se = "" if r["stderr_success"] is None else f" +- {100 * r['stderr_success']:.1f} (standard error)"
         print(f"mean in-view success {100 * r['mean_success']:.1f}%{se} over {len(r['rows'])} sequences")
+    p = r.get("paired")
+    if p and p["mean"] is not None:
+        se = "" if p["stderr"] is None else f" +- {100 * p['stderr']:.1f} (standard error)"
+        print(f"paired against the baseline: {100 * p['mean']:+.1f} points{se}; better on {p['better']}, "
+              f"worse on {p['worse']} of {p['n']} sequences")
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -655,4 +693,7 @@ def register(sub) -> None:
     a.add_argument("--seed", type=int_at_least(0), default=1000, help="first seed (default 1000)")
     a.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
     a.add_argument("--cache", metavar="DIR", help="keep the generated sequences here and reuse them")
+    a.add_argument("--baseline", metavar="FILE",
+                   help="a second configuration (JSON, or 'defaults') tracked on the same sequences: prints the "
+                        "paired difference in success with its standard error")
     a.set_defaults(func=run_accuracy)

@@ -5,6 +5,7 @@ figures themselves are not judged here (speed claims are the benchmarks' job).
 """
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -107,3 +108,22 @@ def test_bad_arguments_are_one_line_errors(capsys):
     assert "must be at least 1" in capsys.readouterr().err
     rc, out, err = run(["engine", "--sequence", "/nonexistent/seq"], capsys)
     assert rc == 2 and "/nonexistent/seq" in err
+
+
+def test_bench_accuracy_pairs_a_configuration_with_a_baseline(tmp_path, capsys):
+    cache = str(tmp_path / "set")
+    rc, out, err = run(["accuracy", "--sequences", "2", "--frames", "4", "--seed", "7", "--cache", cache,
+                        "--baseline", "defaults"], capsys)
+    assert rc == 0, err
+    # The defaults against themselves: the same figures, pair by pair.
+    assert "paired against the baseline: +0.0 points" in out and "better on 0, worse on 0 of 2" in out, out
+    plain = bench.bench_accuracy(2, 4, 7, cache=cache)
+    strict = tmp_path / "strict.json"
+    strict.write_text(json.dumps({"max_score_px": 0.5}))
+    r = bench.bench_accuracy(2, 4, 7, config=str(strict), cache=cache, baseline="defaults")
+    assert [row["baseline_success"] for row in r["rows"]] == [row["success"] for row in plain["rows"]]
+    d = [row["success"] - row["baseline_success"] for row in r["rows"]]
+    assert r["paired"]["n"] == 2 and r["paired"]["mean"] == pytest.approx(np.mean(d))
+    assert r["paired"]["stderr"] == pytest.approx(np.std(d, ddof=1) / np.sqrt(2))
+    assert r["paired"]["better"] == sum(x > 0 for x in d) and r["paired"]["worse"] == sum(x < 0 for x in d)
+    assert "baseline_success" not in plain["rows"][0] and "paired" not in plain
