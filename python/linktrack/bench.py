@@ -537,7 +537,7 @@ def _accuracy_specs(sequences: int, seed: int) -> list[dict]:
              "seed": seed + i} for i in range(sequences)]
 
 
-def _in_view_success(path: str, cfg: str) -> tuple[dict, dict]:
+def _track_and_evaluate(path: str, cfg: str) -> tuple[dict, dict]:
     """Tracks one sequence with a configuration (JSON text): the tracking result and its overall figures."""
     from .evaluation import evaluate_poses
     from .tracking import track_sequence
@@ -576,12 +576,12 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
             path = os.path.join(root, name)
             if not os.path.isfile(os.path.join(path, "sequence.json")):
                 synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
-            r, o = _in_view_success(path, cfg)
+            r, o = _track_and_evaluate(path, cfg)
             row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
                        out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
                        step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
             if base_cfg is not None:
-                row["baseline_success"] = _in_view_success(path, base_cfg)[1]["success"]
+                row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
             rows.append(row)
             if progress:
                 progress(row)
