@@ -3,9 +3,9 @@
 // Huttenlocher's lower envelope of parabolas, row by row after an exact pass
 // down each column). OpenCV's precise transform gives no nearest pixel and
 // its labelled one is approximate and took 10 ms at 640x480; this gives both
-// in one go, and without the nearest value it gives the same distances as
-// OpenCV's precise transform in about half the time on two cores (OpenCV's
-// runs on one).
+// in one go; without the nearest value it gives the same distances as
+// OpenCV's precise transform, in parallel (2.8 ms against OpenCV's 3.3 ms at
+// 640x480 on two cores).
 #pragma once
 
 #include <opencv2/core.hpp>

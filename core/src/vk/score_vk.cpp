@@ -58,7 +58,7 @@ class VulkanBackend : public ScoringBackend {
       LinkTables o{};
       o.seg_count = static_cast<uint32_t>(t.segments.size());
       o.words = t.words();
-      // A vertex's adjacency is packed as first entry (< 2^20: at most two per segment) | count << 20.
+      // Each call packs a vertex's adjacency as first entry (< 2^20: at most two per segment) | count << 20.
       for (size_t v = 0; v < t.vertices.size(); ++v) {
         const uint32_t count = t.vertex_offsets[v + 1] - t.vertex_offsets[v];
         if (count >= 4096)
