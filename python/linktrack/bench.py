@@ -111,6 +111,17 @@ def _stats(values) -> dict:
     return {"median": float(np.median(v)), "min": float(v.min()), "p90": float(np.percentile(v, 90))}
 
 
+def _mean_stderr(values) -> tuple[float | None, float | None]:
+    """Mean and its standard error (None where there are too few values)."""
+    v = np.asarray(values, float)
+    return (float(v.mean()) if v.size else None,
+            float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else None)
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
 def _config_dict(config: str | None = None) -> dict:
     return json.loads(_core.check_tracker_config(config) if config else _core.default_tracker_config())
 
@@ -502,14 +513,11 @@ def format_track(r: dict) -> str:
     if a is None:
         lines.append("accuracy: no ground truth")
     else:
-        def pct(x):
-            return "-" if x is None else f"{100 * x:.1f}%"
-
         def mm(x):
             return "-" if x is None else f"{x:.1f} mm"
         for key, label in (("in_view", "in view"), ("all", "all")):
             g = a[key]
-            lines.append(f"accuracy (last run, {label}, {g['n']} link-frames): success {pct(g['success'])}, "
+            lines.append(f"accuracy (last run, {label}, {g['n']} link-frames): success {_pct(g['success'])}, "
                          f"median translation {mm(g['t_median_mm'])}, median ADD {mm(g['add_median_mm'])}")
         lines.append(f"  tip ({a['tip_link']}) median error over all frames {mm(a['tip_median_mm'])}")
     return "\n".join(lines)
@@ -588,17 +596,16 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
     finally:
         if cache is None:
             shutil.rmtree(root, ignore_errors=True)
-    success = np.array([np.nan if r["success"] is None else r["success"] for r in rows], float)
-    ok = success[np.isfinite(success)]
+    mean, stderr = _mean_stderr([r["success"] for r in rows
+                                 if r["success"] is not None and np.isfinite(r["success"])])
     out = {"rows": rows, "config": config or "defaults", "frames": frames, "machine": machine(),
-           "mean_success": float(ok.mean()) if ok.size else None,
-           "stderr_success": float(ok.std(ddof=1) / np.sqrt(ok.size)) if ok.size > 1 else None}
+           "mean_success": mean, "stderr_success": stderr}
     if base_cfg is not None:
         d = np.array([r["success"] - r["baseline_success"] for r in rows
                       if r["success"] is not None and r["baseline_success"] is not None], float)
+        mean, stderr = _mean_stderr(d)
         out["baseline"] = baseline
-        out["paired"] = {"n": int(d.size), "mean": float(d.mean()) if d.size else None,
-                         "stderr": float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else None,
+        out["paired"] = {"n": int(d.size), "mean": mean, "stderr": stderr,
                          "better": int((d > 0).sum()), "worse": int((d < 0).sum())}
     return out
 
@@ -607,12 +614,10 @@ def _accuracy_row(r: dict) -> str:
     def num(x, spec):
         return "-" if x is None or not np.isfinite(x) else format(x, spec)
 
-    def pct(x):
-        return "-" if x is None else f"{100 * x:.1f}%"
-    line = (f"{r['scenario']:<18}{r['links']:>6}{r['seed']:>7}{pct(r['success']):>10}{num(r['t_median_mm'], '.1f'):>10}"
+    line = (f"{r['scenario']:<18}{r['links']:>6}{r['seed']:>7}{_pct(r['success']):>10}{num(r['t_median_mm'], '.1f'):>10}"
             f"{num(r['out_of_view_add_mm'], '.1f'):>12}{num(r['step_ms'], '.1f'):>9}")
     if "baseline_success" in r:
-        line += f"{pct(r['baseline_success']):>11}"
+        line += f"{_pct(r['baseline_success']):>11}"
     return line
 
 
