@@ -50,8 +50,6 @@ void TemplateEngine::check_inputs(const cv::Mat& distance, const std::vector<std
   if (static_cast<int>(hyps.size()) != num_links())
     throw FormatError("engine.score: hypotheses for " + std::to_string(hyps.size()) + " links, the arm has " +
                       std::to_string(num_links()));
-  for (size_t l = 0; l < hyps.size(); ++l)
-    if (hyps[l].empty()) throw FormatError("engine.score: link " + std::to_string(l) + " has no hypotheses");
   if (occ) {
     if (occ->depth.type() != CV_32FC1 || occ->label.type() != CV_32SC1 || occ->depth.size() != distance.size() ||
         occ->label.size() != distance.size())
@@ -104,7 +102,8 @@ ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<
   r.inliers.assign(n, 0);
   r.mean_distance.assign(n, in.inlier_px);
   r.score.assign(n, in.inlier_px);
-  backend_->score(in, r);
+  if (max_n > 0) backend_->score(in, r);
+  else r.best.assign(r.num_links, -1);
   r.timings.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

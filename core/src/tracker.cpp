@@ -24,7 +24,7 @@ Pose scale_motion(const Pose& D, double f) {
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
-  p.directions = c.oriented_grid || c.min_oriented_ratio > 0;
+  p.directions = c.oriented_grid || c.min_oriented_ratio > 0 || c.reacquire;
   return p;
 }
 
@@ -59,6 +59,7 @@ Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& conf
   poses_.assign(arm.num_links(), Pose::Identity());
   previous_ = poses_;
   untracked_s_.assign(arm.num_links(), 0.0);
+  confirmed_.assign(arm.num_links(), true);
 }
 
 Tracker::~Tracker() = default;
@@ -75,6 +76,7 @@ void Tracker::reset(const std::vector<Pose>& T_world_link, int frame, double fps
   poses_ = previous_ = T_world_link;
   have_previous_ = false;
   untracked_s_.assign(arm_.num_links(), 0.0);
+  confirmed_.assign(arm_.num_links(), true);
   frame_ = frame;
   fps_ = fps;
 }
@@ -123,45 +125,107 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   }
 }
 
-bool Tracker::redetect(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                       std::vector<Pose>& poses) {
+int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                       std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped) {
   const int n = arm_.num_links();
   const Pose T_cam_world = T_world_cam.inverse();
   const Camera& cam = engine_.camera();
   std::vector<std::vector<Pose>> hyps(n);
-  std::vector<double> current(n, config_.engine.inlier_px);
   std::vector<bool> candidate(n, false);
   bool any = false;
   for (int l = 0; l < n; ++l) {
     const Pose T = T_cam_world * poses[l];
-    hyps[l] = {T};
-    const auto tmpl = engine_.make_template(l, T);
-    const int inside = samples_inside(tmpl, cam.width(), cam.height());
-    // The states' thresholds hold for the plain score; the engine's grid is
-    // oriented, so the current pose is compared with it in the same terms.
-    const ChamferScore sc = chamfer(tmpl, edges, false);
-    current[l] = directions(edges, config_) ? chamfer(tmpl, edges, true).score : sc.score;
-    // Candidates: a link in view that sits badly, and a link coming back
-    // (untracked so far, its parent in hand) whose pose was only guessed.
     const int parent = arm_.parent_link(l);
-    const bool returning = untracked_s_[l] > 0 && inside > 0 && (parent < 0 || untracked_s_[parent] == 0);
-    const bool in_view = !tmpl.empty() && inside >= config_.min_in_image * static_cast<double>(tmpl.size());
-    const bool bad = sc.score > config_.redetect_score_px || sc.inliers < config_.min_inlier_ratio * sc.count;
-    if (!(returning || (in_view && bad))) continue;
+    // Candidates (see TrackerConfig::reacquire): a link whose parent is
+    // tracked, unless it is tracked and confirmed and not in turn for a check-up.
+    const int every = config_.reacquire_check_every;
+    const bool checkup = every > 0 && frame_ % every == 0 && (frame_ / every) % n == l;
+    if ((tracked[l] && confirmed_[l] && !checkup) || parent < 0 || !tracked[parent]) continue;
+    const int joint = arm_.parent_joint(l);
+    const Eigen::Vector3d parent_axis = (T_cam_world.linear() * poses[parent].linear()) * arm_.links()[parent].axis();
+    hyps[l] = joint_cone_hypotheses(T, arm_.links()[l], parent_axis, arm_.joints()[joint].max_bend_deg,
+                                    config_.reacquire_step_deg);
     candidate[l] = any = true;
-    hyps[l] = viewpoint_hypotheses(T, grid_pivot(arm_.links()[l], config_.redetect_grid.pivot), config_.redetect_grid);
   }
-  if (!any) return false;
-  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges, config_));
-  bool moved = false;
+  if (!any) return 0;
+  const ScoreResult r = engine_.score(edges.distance, hyps, occ, edges.direction.empty() ? nullptr : &edges.direction);
+  int moved = 0;
   for (int l : arm_.order()) {
-    if (!candidate[l] || r.best[l] < 0) continue;
-    const size_t k = static_cast<size_t>(l) * r.num_hypotheses + r.best[l];
-    if (r.score[k] > current[l] - config_.redetect_margin_px ||
-        r.inliers[k] < config_.min_inlier_ratio * r.samples[k])
+    // A link that moved with its parent here was scored where it hung before: next frame.
+    if (!candidate[l] || jumped[l]) continue;
+    // A template partly outside the image is scored over its whole size
+    // (the guess's template size standing for every hypothesis'): a sample
+    // outside counts as the cone's median score, the score of the texture
+    // here, so a sliver at the border wins nothing by its few good samples
+    // and a link half out of the image loses nothing either.
+    const size_t row = static_cast<size_t>(l) * r.num_hypotheses;
+    const int count = static_cast<int>(hyps[l].size());
+    const double full = std::max(1.0, static_cast<double>(engine_.make_template(l, hyps[l][0]).size()));
+    std::vector<float> scored;
+    for (int h = 0; h < count; ++h)
+      if (r.samples[row + h] > 0) scored.push_back(r.score[row + h]);
+    if (scored.empty()) continue;
+    std::nth_element(scored.begin(), scored.begin() + scored.size() / 2, scored.end());
+    const double outside = scored[scored.size() / 2];
+    auto whole = [&](int h) {
+      const size_t k = row + h;
+      const double in = std::min<double>(r.samples[k], full);
+      return (r.score[k] * in + outside * (full - in)) / full;
+    };
+    int best = -1;
+    for (int h = 1; h < count; ++h) {
+      const size_t k = row + h;
+      if (r.inliers[k] >= config_.engine.min_inliers && r.inliers[k] >= config_.min_inlier_ratio * r.samples[k] &&
+          (best < 0 || whole(h) < whole(best)))
+        best = h;
+    }
+    if (best < 0) continue;
+    const double guess = r.samples[row] > 0 ? whole(0) : outside;
+    // Confirmed only once the link is mostly in the image: until then it is searched again every frame.
+    const auto in_image = [&](const std::vector<Pose>& P) {
+      const auto tmpl = engine_.make_template(l, T_cam_world * P[l]);
+      return samples_inside(tmpl, cam.width(), cam.height()) >= config_.reacquire_confirm_in_image * tmpl.size();
+    };
+    if (whole(best) > guess - config_.reacquire_margin_px) {
+      confirmed_[l] = tracked[l] && in_image(poses);  // the guess is as good as any
       continue;
-    swing(arm_, l, (T_world_cam * hyps[l][r.best[l]]).linear(), poses);
-    moved = true;
+    }
+    // The cone's best of many coarse templates beats a fitted guess by
+    // chance too: it must still beat it once fitted itself.
+    std::vector<Pose> trial = poses;
+    swing(arm_, l, (T_world_cam * hyps[l][best]).linear(), trial);
+    align_chain(engine_, arm_, T_world_cam, edges.distance, trial, config_.chain, occ, config_.engine.occlusion_margin_m);
+    // ... and the links it moves or hangs from must not lose by it (a link
+    // swung onto its neighbour's edges takes them from the neighbour): the
+    // sum over its parent and its subtree of each one's whole-size score, in
+    // the units of link l's (times its size).
+    std::vector<int> affected = arm_.subtree(l);
+    affected.push_back(arm_.parent_link(l));
+    auto fitted = [&](const std::vector<Pose>& P, bool oriented) {
+      double sum = 0;
+      for (int k : affected) {
+        const auto tmpl = engine_.make_template(k, T_cam_world * P[k]);
+        const ChamferScore sc = chamfer(tmpl, edges, oriented);
+        const double size = static_cast<double>(tmpl.size()), in = std::min<double>(sc.count, size);
+        sum += sc.score * in + (oriented ? outside : config_.engine.inlier_px) * (size - in);
+      }
+      return sum / full;
+    };
+    const double s_trial = fitted(trial, true), s_guess = fitted(poses, true);
+    const double p_trial = fitted(trial, false), p_guess = fitted(poses, false);
+    // A confirmed link (a check-up) is moved only when the plain score agrees:
+    // at 320x240 the ring edges beside a tube's silhouette fail the
+    // orientation test at its true pose too, and a sound link was swung away.
+    const bool was_confirmed = tracked[l] && confirmed_[l];
+    if (s_trial > s_guess - config_.reacquire_margin_px || (was_confirmed && p_trial > p_guess)) {
+      confirmed_[l] = tracked[l] && in_image(poses);
+      continue;
+    }
+    poses = trial;
+    for (int d : arm_.subtree(l)) jumped[d] = true;
+    tracked[l] = true;
+    confirmed_[l] = in_image(poses);
+    ++moved;
   }
   return moved;
 }
@@ -219,6 +283,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
 
   // Below the grid's step: every link through the chain, or each tracked link alone.
   t = Clock::now();
+  std::vector<bool> jumped(n, false);  // re-acquired this frame (with what hangs from them)
   const Pose T_cam_world = T_world_cam.inverse();
   if (config_.alignment == "chain") {
     std::vector<Pose> start = predicted;
@@ -233,21 +298,25 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
                                           config_.engine.occlusion_margin_m);
       if (fit2.image_score < fit.image_score) start = still;
     }
-    if (config_.redetect && redetect(edges, T_world_cam, occ_ptr, start))
-      align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain, occ_ptr,
-                  config_.engine.occlusion_margin_m);
     // A link stays tracked when it also sits well at the fitted pose.
-    for (int l = 0; l < n; ++l) {
-      if (!tracked[l]) continue;
-      const auto tmpl = engine_.make_template(l, T_cam_world * start[l]);
-      const ChamferScore sc = chamfer(tmpl, edges, false);
-      tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
-                   sc.inliers >= config_.engine.min_inliers;
-      if (tracked[l] && config_.min_oriented_ratio > 0) {
-        const ChamferScore o = chamfer(tmpl, edges, true);
-        tracked[l] = o.inliers >= config_.min_oriented_ratio * o.count;
+    auto keep_sitting_well = [&]() {
+      for (int l = 0; l < n; ++l) {
+        if (!tracked[l]) continue;
+        const auto tmpl = engine_.make_template(l, T_cam_world * start[l]);
+        const ChamferScore sc = chamfer(tmpl, edges, false);
+        tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px &&
+                     sc.inliers >= config_.min_inlier_ratio * sc.count && sc.inliers >= config_.engine.min_inliers;
+        if (tracked[l] && config_.min_oriented_ratio > 0) {
+          const ChamferScore o = chamfer(tmpl, edges, true);
+          tracked[l] = o.inliers >= config_.min_oriented_ratio * o.count;
+        }
       }
-    }
+    };
+    keep_sitting_well();
+    out.timings.align_ms = ms_since(t);
+    t = Clock::now();
+    if (config_.reacquire && reacquire(edges, T_world_cam, occ_ptr, start, tracked, jumped) > 0) keep_sitting_well();
+    out.timings.reacquire_ms = ms_since(t);
     est = start;
   } else if (config_.alignment == "links") {
     for (int l = 0; l < n; ++l) {
@@ -255,8 +324,10 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
       AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est[l], config_.align);
       est[l] = T_world_cam * a.T_cam_link;
     }
+    out.timings.align_ms = ms_since(t);
+  } else {
+    out.timings.align_ms = ms_since(t);
   }
-  out.timings.align_ms = ms_since(t);
 
   // Step 14: the others from the chain (from the mount when nothing is tracked).
   t = Clock::now();
@@ -293,6 +364,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     const ChamferScore sc = chamfer(out.contours[l], edges, false);
     out.scores[l] = sc.score;
     out.inliers[l] = sc.inliers;
+    if (!tracked[l]) confirmed_[l] = false;
     if (tracked[l]) {
       out.states[l] = LinkState::Tracked;
       untracked_s_[l] = 0;
@@ -309,6 +381,9 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
 
   previous_ = poses_;
   poses_ = est;
+  // A re-acquired link's jump is no motion to extrapolate.
+  for (int l = 0; l < n; ++l)
+    if (jumped[l]) previous_[l] = est[l];
   have_previous_ = true;
   out.rig = suggest_rig(arm_, est, edges_.pinhole(), config_.rig, ring_angle_deg_);
   out.timings.total_ms = ms_since(t0);

@@ -154,10 +154,11 @@ Fields config_fields(TrackerConfig& c) {
       .add("alignment", c.alignment)
       .add("start_from_grid", c.start_from_grid)
       .add("two_starts", c.two_starts)
-      .add("redetect", c.redetect)
-      .nest("redetect_grid", grid_fields(c.redetect_grid))
-      .add("redetect_score_px", c.redetect_score_px)
-      .add("redetect_margin_px", c.redetect_margin_px)
+      .add("reacquire", c.reacquire)
+      .add("reacquire_step_deg", c.reacquire_step_deg)
+      .add("reacquire_margin_px", c.reacquire_margin_px)
+      .add("reacquire_confirm_in_image", c.reacquire_confirm_in_image)
+      .add("reacquire_check_every", c.reacquire_check_every)
       .nest("chain", std::move(chain))
       .nest("align", std::move(align))
       .nest("refine", std::move(refine))
@@ -171,11 +172,15 @@ Fields config_fields(TrackerConfig& c) {
 void validate(const TrackerConfig& c, const std::string& where) {
   if (c.motion_model != "velocity" && c.motion_model != "constant")
     throw FormatError(where + ".motion_model: expected \"velocity\" or \"constant\", found \"" + c.motion_model + "\"");
-  if (c.grid.A < 0 || c.grid.B < 0 || c.recovery_grid.A < 0 || c.recovery_grid.B < 0 || c.redetect_grid.A < 0 ||
-      c.redetect_grid.B < 0)
+  if (c.grid.A < 0 || c.grid.B < 0 || c.recovery_grid.A < 0 || c.recovery_grid.B < 0)
     throw FormatError(where + ".grid: A and B must be >= 0");
   if (c.alignment != "chain" && c.alignment != "links" && c.alignment != "none")
     throw FormatError(where + ".alignment: expected \"chain\", \"links\" or \"none\", found \"" + c.alignment + "\"");
+  if (!(c.reacquire_step_deg > 0 && c.reacquire_step_deg <= 90))
+    throw FormatError(where + ".reacquire_step_deg: must be in (0, 90] degrees");
+  if (!(c.reacquire_confirm_in_image >= 0 && c.reacquire_confirm_in_image <= 1))
+    throw FormatError(where + ".reacquire_confirm_in_image: must be in [0, 1]");
+  if (c.reacquire_check_every < 0) throw FormatError(where + ".reacquire_check_every: must be >= 0 (0: no check-ups)");
   if (c.refine_rounds < 0) throw FormatError(where + ".refine_rounds: must be >= 0");
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
   if (!(c.min_oriented_ratio >= 0 && c.min_oriented_ratio <= 1))

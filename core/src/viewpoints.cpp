@@ -31,4 +31,27 @@ std::vector<Pose> viewpoint_hypotheses(const Pose& T_cam_link, const Eigen::Vect
   return out;
 }
 
+std::vector<Pose> joint_cone_hypotheses(const Pose& T_cam_link, const Link& link, const Eigen::Vector3d& parent_axis,
+                                        double max_bend_deg, double step_deg) {
+  if (!(step_deg > 0) || !std::isfinite(step_deg)) throw FormatError("joint cone: step_deg must be a positive number");
+  const double deg = M_PI / 180.0;
+  const double max_bend = std::min(std::max(max_bend_deg, 0.0), 180.0) * deg, step = step_deg * deg;
+  const Eigen::Vector3d z = parent_axis.normalized(), x = z.unitOrthogonal(), y = z.cross(x);
+  const Eigen::Vector3d proximal = T_cam_link * link.proximal;
+  const Eigen::Vector3d axis = T_cam_link.linear() * link.axis();
+  std::vector<Pose> out{T_cam_link};
+  const int rings = static_cast<int>(std::floor(max_bend / step + 1e-9));
+  for (int k = 0; k <= rings; ++k) {
+    const double bend = k * step;
+    const int around = k == 0 ? 1 : std::max(3, static_cast<int>(std::ceil(2 * M_PI * std::sin(bend) / step)));
+    for (int j = 0; j < around; ++j) {
+      const double phi = 2 * M_PI * j / around;
+      const Eigen::Vector3d d = std::cos(bend) * z + std::sin(bend) * (std::cos(phi) * x + std::sin(phi) * y);
+      out.push_back(rotation_about(rotation_between(axis, d), proximal) * T_cam_link);
+    }
+  }
+  return out;
+}
+
 }  // namespace linktrack
+

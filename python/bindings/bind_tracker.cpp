@@ -86,6 +86,7 @@ py::dict step_to_dict(const TrackStep& s) {
   t["predict_ms"] = s.timings.predict_ms;
   t["match_ms"] = s.timings.match_ms;
   t["align_ms"] = s.timings.align_ms;
+  t["reacquire_ms"] = s.timings.reacquire_ms;
   t["fill_ms"] = s.timings.fill_ms;
   t["refine_ms"] = s.timings.refine_ms;
   t["total_ms"] = s.timings.total_ms;

@@ -40,7 +40,7 @@ from . import _core
 from .cli import int_at_least
 
 ENGINE_SPLIT = ("upload_ms", "dispatch_ms", "readback_ms")
-TRACK_STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "fill_ms", "refine_ms",
+TRACK_STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "reacquire_ms", "fill_ms", "refine_ms",
                 "engine_upload_ms", "engine_dispatch_ms", "engine_readback_ms", "total_ms")
 # Device vs reference, as tests/cpp/engine_test.cpp: samples and inliers may
 # differ on rounding boundaries in at most this fraction of the samples.

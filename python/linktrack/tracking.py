@@ -27,7 +27,7 @@ import numpy as np
 from . import _core
 
 OUTPUT_FILES = ("status.csv", "rig.csv", "timings.csv", "config.json")
-STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "fill_ms", "refine_ms", "total_ms",
+STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "reacquire_ms", "fill_ms", "refine_ms", "total_ms",
           "engine_upload_ms", "engine_dispatch_ms", "engine_readback_ms")
 
 

@@ -2,6 +2,9 @@
 // and the device kernel held to the C++ reference on fresh random scenes.
 #include "linktrack/template_engine.h"
 
+#include <algorithm>
+#include <random>
+
 #include <opencv2/imgproc.hpp>
 
 #include "engine_fixtures.h"
@@ -208,7 +211,7 @@ TEST(Engine, AMovedEngineScoresAsBefore) {
   }
 }
 
-TEST(Engine, OutsideTheImageKeepsNoInliersAndEmptyListIsAnError) {
+TEST(Engine, OutsideTheImageKeepsNoInliersAndAnEmptyListSkipsItsLink) {
   std::mt19937 rng(test::test_seed());
   Arm arm = test::random_arm(rng, 2);
   Camera cam = test::test_camera();
@@ -223,7 +226,18 @@ TEST(Engine, OutsideTheImageKeepsNoInliersAndEmptyListIsAnError) {
     EXPECT_EQ(r.inliers[0], 0);
     EXPECT_EQ(r.inliers[1], 0);
     EXPECT_EQ(r.best[0], -1);
-    EXPECT_THROW_MSG(engine.score(zero, {{left}, {}}), FormatError, "link 1 has no hypotheses");
+    // A link without hypotheses is skipped; the others score as when it had some.
+    Pose front = Pose::Identity();
+    front.translation() = Eigen::Vector3d(0, 0, 0.4);
+    const auto both = engine.score(zero, {{front, left}, {front}});
+    const auto one = engine.score(zero, {{}, {front}});
+    EXPECT_EQ(one.best[0], -1);
+    EXPECT_EQ(one.samples[0], 0);
+    EXPECT_GT(both.samples[both.num_hypotheses], 0);
+    EXPECT_EQ(one.samples[one.num_hypotheses], both.samples[both.num_hypotheses]);
+    EXPECT_EQ(one.inliers[one.num_hypotheses], both.inliers[both.num_hypotheses]);
+    EXPECT_EQ(one.best[1], both.best[1]);
+    EXPECT_EQ(engine.score(zero, {{}, {}}).best, std::vector<int>({-1, -1}));
     EXPECT_THROW_MSG(engine.score(zero, {{left}}), FormatError, "hypotheses for 1 links, the arm has 2");
     EXPECT_THROW_MSG(engine.score(cv::Mat(10, 10, CV_32F), {{left}, {left}}), FormatError, "distance image is 10x10");
   }
@@ -396,6 +410,43 @@ TEST(Viewpoints, GridAroundPredictedPose) {
       const double expect = std::hypot(a, b) * 2.0;
       EXPECT_NEAR(rotation_angle(h, T) * 180 / M_PI, expect, 0.05 * expect + 1e-9);
     }
+}
+
+TEST(Viewpoints, JointConeCoversTheConeAboutTheProximalPoint) {
+  Link link;
+  link.proximal = Eigen::Vector3d(0.01, 0, -0.04);
+  link.distal = Eigen::Vector3d(-0.01, 0.005, 0.045);
+  Pose T = Pose::Identity();
+  T.linear() = exp_so3(Eigen::Vector3d(0.3, -0.5, 0.2));
+  T.translation() = Eigen::Vector3d(0.02, -0.03, 0.4);
+  const Eigen::Vector3d parent_axis = Eigen::Vector3d(0.2, 1.0, 0.1).normalized();
+  const double max_bend = 35.0, step = 5.0;
+  const auto H = joint_cone_hypotheses(T, link, parent_axis, max_bend, step);
+  ASSERT_GT(H.size(), 100u);
+  EXPECT_TRUE(H[0].isApprox(T)) << "the first hypothesis is the guess";
+  std::vector<Eigen::Vector3d> axes;
+  for (size_t h = 1; h < H.size(); ++h) {
+    // The proximal point stays, the axis is in the cone, the roll is the guess's carried over.
+    EXPECT_LT((H[h] * link.proximal - T * link.proximal).norm(), 1e-12);
+    const Eigen::Vector3d a = H[h].linear() * link.axis();
+    EXPECT_LE(std::acos(std::clamp(a.dot(parent_axis), -1.0, 1.0)) * 180 / M_PI, max_bend + 1e-6);
+    const Eigen::Matrix3d R = rotation_between(T.linear() * link.axis(), a) * T.linear();
+    EXPECT_TRUE(H[h].linear().isApprox(R, 1e-9));
+    axes.push_back(a);
+  }
+  // Every direction of the cone has a hypothesis within a step of it.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int tried = 0;
+  while (tried < 500) {
+    const Eigen::Vector3d d = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    if (std::acos(std::clamp(d.dot(parent_axis), -1.0, 1.0)) * 180 / M_PI > max_bend) continue;
+    ++tried;
+    double nearest = 180;
+    for (const auto& a : axes) nearest = std::min(nearest, std::acos(std::clamp(a.dot(d), -1.0, 1.0)) * 180 / M_PI);
+    EXPECT_LT(nearest, step) << "direction " << d.transpose();
+  }
+  EXPECT_THROW(joint_cone_hypotheses(T, link, parent_axis, max_bend, 0.0), FormatError);
 }
 
 }  // namespace

@@ -33,6 +33,11 @@ TrackerConfig changed_config() {
   c.max_score_px = 3.25;
   c.alignment = "links";
   c.start_from_grid = true;
+  c.reacquire = false;
+  c.reacquire_step_deg = 6.5;
+  c.reacquire_margin_px = 0.75;
+  c.reacquire_confirm_in_image = 0.8;
+  c.reacquire_check_every = 3;
   c.chain.iterations = 4;
   c.align.prior_px = 0.5;
   c.refine.joint_limits = false;

@@ -212,6 +212,46 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
 
 
 # --------------------------------------------------------------------------
+# Re-acquisition
+
+def _swung(seq, link: int, angle_deg: float) -> np.ndarray:
+    """The initial poses with `link` and everything below it turned by angle_deg about its proximal joint
+    (about the camera's optical axis at frame 0, so the swing shows in the image)."""
+    names = seq.arm.link_names
+    poses = np.array([seq.initial_poses[n] for n in names])
+    T_wc = seq.camera_poses[0]
+    axis = T_wc[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    a = np.radians(angle_deg)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    pivot = poses[link][:3, :3] @ np.asarray(seq.arm.links[link].proximal) + poses[link][:3, 3]
+    for k in range(link, len(names)):  # the sample-like chain: every later link hangs from this one
+        poses[k][:3, :3] = R @ poses[k][:3, :3]
+        poses[k][:3, 3] = R @ (poses[k][:3, 3] - pivot) + pivot
+    return poses
+
+
+def test_a_link_started_off_its_edges_is_found_again(loop_seq):
+    """Link 3 and what hangs below it start 30 degrees off: re-acquisition (its joint cone from link 2,
+    scored against the image) puts it back within a few frames; without it the chain fit, local,
+    leaves it off. Measured: 21.0 mm at frame 0, then 0.8-3.6 mm; without, 21 mm growing to 82 mm
+    (+30 degrees: 6.2 then 2.1-7.6 mm, without 10.6-16.8 mm)."""
+    seq = linktrack.Sequence.open(loop_seq)
+    start = _swung(seq, 3, -30.0)
+    errors = {}
+    for on in (True, False):
+        tracker = linktrack.Tracker(seq.arm, seq.camera, {"reacquire": on})
+        tracker.reset(start, 0, seq.fps)
+        errors[on] = [_link_errors_mm(seq, tracker.step(seq.image(f), seq.camera_poses[f])["poses"], f)[3]
+                      for f in range(12)]
+    print("link 3 error (mm), with re-acquisition:", np.round(errors[True], 1))
+    print("without:", np.round(errors[False], 1))
+    assert errors[False][0] > 15.0, "the swing should start the link well off"
+    assert max(errors[True][3:]) < 8.0, errors[True]
+    assert min(errors[False][3:]) > 2 * max(errors[True][3:]), errors[False]
+
+
+# --------------------------------------------------------------------------
 # Loss detection and recovery
 
 GAP = (10, 22)  # frames [10, 22) show the scene without the arm (0.4 s at 30 fps)

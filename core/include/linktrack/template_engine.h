@@ -84,7 +84,8 @@ class TemplateEngine {
   const Camera& camera() const { return camera_; }
 
   // distance: CV_32F image of the camera's size, pixels. hypotheses[link]:
-  // that link's T_cam_link hypotheses (each link needs at least one).
+  // that link's T_cam_link hypotheses; a link with none is skipped (no work,
+  // best -1), so a call can score a few links alone.
   // occlusion: optional depth/label image of the arm at its predicted poses
   // (render_occlusion). direction: optional CV_32FC2 unit tangent of the
   // nearest edge per pixel (EdgeResult::direction) for oriented matching.

@@ -9,10 +9,13 @@
 //      score and mostly inside the image is a candidate for "tracked";
 //   4. the chain fit (chain_align.h): every link's rotation about its joint
 //      fitted to the edges at once, from the prediction and from the last
-//      poses (the better fit wins); a link in view that sits badly, or one
-//      coming back, is searched again on a wide swing grid about its joint
-//      (re-detection, one more engine pass) and the chain fitted again;
-//      candidates that sit well at the fit are tracked;
+//      poses (the better fit wins); candidates that sit well at the fit are
+//      tracked;
+//   4b. re-acquisition (one more engine pass): links whose pose is only a
+//      guess (coming back into view, matched about a filled pose) and, in
+//      turn, one tracked link per frame are searched over their whole joint
+//      cone from their parent's pose with the oriented score; a clearly
+//      better template, fitted, replaces the guess;
 //   5. the others are filled from the chain (fill_topology);
 //   6. all links are refined together with NLopt (refine_arm): joints closed,
 //      links near their estimates, tracked links on their edges, joint limits;
@@ -71,7 +74,7 @@ struct TrackerConfig {
   std::string device;  // "" = default Vulkan device, a device name, or "cpu"
   EdgeParams edges;  // directions are computed when oriented_grid or min_oriented_ratio is on
   EngineParams engine;
-  // The grid search and re-detection with oriented matching (engine.orientation_deg).
+  // The grid search with oriented matching (engine.orientation_deg).
   // Off by default: on the sequences measured so far the loop's thresholds
   // and its chain fit, set for the plain score, lost more than the sharper
   // grid search gained (see the README).
@@ -112,14 +115,28 @@ struct TrackerConfig {
   // After the grid search: "chain" fits all links through the kinematic chain
   // (joint rotations), "links" aligns each tracked link on its own, "none" keeps the grid's poses.
   std::string alignment = "chain";
-  // Re-detection: a link in view that sits badly after the chain fit (score
-  // above redetect_score_px, or too few inliers) is searched again on a wide
-  // swing grid about its proximal joint; a clearly better template moves it
-  // and everything hanging from it, and the chain is fitted once more.
-  bool redetect = true;
-  ViewpointGrid redetect_grid{6, 6, 4.0, Pivot::Proximal};
-  double redetect_score_px = 3.0;
-  double redetect_margin_px = 0.5;
+  // Re-acquisition: a link whose pose is only a guess is searched over its
+  // whole joint cone, from its parent's pose: a link that is not tracked
+  // while its parent is (out of view, coming back, or lost on its own), one
+  // matched now about a filled pose (not yet confirmed, below), and, every
+  // reacquire_check_every frames, one tracked link in turn (a link held on
+  // texture by the local fit is found again). The cone's axis directions lie
+  // on rings reacquire_step_deg apart up to the joint's max_bend_deg; they are
+  // scored with the oriented score (engine.orientation_deg; texture has edges
+  // near every sample, few along the contour), a sample outside the image
+  // counting as the cone's median. The best template, fitted by the chain
+  // fit, replaces the guess when it beats it by reacquire_margin_px, summed
+  // over the link, its parent and its subtree (and, for a tracked and
+  // confirmed link, when the plain score agrees); the link
+  // is then tracked (if it also sits well by the states' thresholds) and its
+  // motion starts afresh. A link counts as confirmed once it is tracked with
+  // reacquire_confirm_in_image of its template in the image: until then it
+  // is searched every frame.
+  bool reacquire = true;
+  double reacquire_step_deg = 7.0;
+  double reacquire_margin_px = 0.25;
+  double reacquire_confirm_in_image = 0.95;
+  int reacquire_check_every = 1;
   bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
   // The chain fit starts from the grid's best rotations of tracked links
   // (else from the prediction); after a loss of the whole arm it always does,
@@ -147,7 +164,7 @@ RigSuggestion suggest_rig(const Arm& arm, const std::vector<Pose>& T_world_link,
                           const RigParams& rig, double current_ring_angle_deg);
 
 struct StepTimings {
-  double edges_ms = 0, predict_ms = 0, match_ms = 0, align_ms = 0, fill_ms = 0, refine_ms = 0, total_ms = 0;
+  double edges_ms = 0, predict_ms = 0, match_ms = 0, align_ms = 0, reacquire_ms = 0, fill_ms = 0, refine_ms = 0, total_ms = 0;
   EngineTimings engine;
 };
 
@@ -193,9 +210,10 @@ class Tracker {
 
   // A template's truncated chamfer score, oriented as the engine's when asked (and the edges have directions).
   ChamferScore chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges, bool oriented) const;
-  // Re-detection (see TrackerConfig::redetect); true when a link was moved.
-  bool redetect(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                std::vector<Pose>& poses);
+  // Re-acquisition (see TrackerConfig::reacquire); marks the links it moved
+  // in `jumped` and `tracked`, and returns how many.
+  int reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped);
 
   Arm arm_;
   Camera camera_;
@@ -204,6 +222,11 @@ class Tracker {
   TemplateEngine engine_;
   std::vector<Pose> poses_, previous_;
   std::vector<double> untracked_s_;  // time since each link was last tracked (or bridged)
+  // Whether each link's pose was found by the image rather than guessed:
+  // false from the frame a link is not tracked until re-acquisition's cone
+  // search over the whole joint confirms it (a link matched about its
+  // filled pose, half out of the image, is not yet confirmed).
+  std::vector<bool> confirmed_;
   int frame_ = 0;
   bool have_previous_ = false;
   double fps_ = 30.0;

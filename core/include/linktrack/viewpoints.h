@@ -33,4 +33,14 @@ Eigen::Vector3d grid_pivot(const Link& link, Pivot pivot);
 std::vector<Pose> viewpoint_hypotheses(const Pose& T_cam_link_predicted, const Eigen::Vector3d& pivot_link,
                                        const ViewpointGrid& grid);
 
+// Re-acquisition hypotheses for a link whose pose was only guessed (filled
+// while out of view): its axis anywhere in its joint's cone, whatever the
+// guess. The axis directions sit on rings of bend 0, step, 2 step, ... up to
+// max_bend_deg about parent_axis (unit, the frame of T_cam_link), each ring
+// split so that neighbours are about step_deg apart; each hypothesis is the
+// guess turned about its proximal point by the smallest rotation onto that
+// axis (its roll carried over). The first hypothesis is the guess itself.
+std::vector<Pose> joint_cone_hypotheses(const Pose& T_cam_link, const Link& link, const Eigen::Vector3d& parent_axis,
+                                        double max_bend_deg, double step_deg);
+
 }  // namespace linktrack

@@ -129,10 +129,12 @@ class VulkanBackend : public ScoringBackend {
         poses.insert(poses.end(), {T.r[0], T.r[1], T.r[2], T.t[0], T.r[3], T.r[4], T.r[5], T.t[1], T.r[6], T.r[7],
                                    T.r[8], T.t[2], c[0], c[1], c[2], 0.f});
       }
-      const ContourBounds cb = contour_bounds(table, hyps[l], in.camera, in.spacing_px, in.near_m);
       info[l] = {o.seg_count, n_hyp, static_cast<uint32_t>(hyps[l].size()), o.words,
                  static_cast<uint32_t>(verts.size() / 4), o.seg_base, static_cast<uint32_t>(adj.size()),
                  static_cast<uint32_t>(bounds.size() / 4), 0, 0, 0, 0};
+      info[l].plane_base = static_cast<uint32_t>(planes.size() / 8);
+      if (hyps[l].empty()) continue;  // skipped: its workgroups return before reading its tables
+      const ContourBounds cb = contour_bounds(table, hyps[l], in.camera, in.spacing_px, in.near_m);
       const uint32_t adj_base = info[l].adj_base;
       for (size_t v = 0; v < table.vertices.size(); ++v) {
         const uint32_t first = static_cast<uint32_t>(adj.size()) - adj_base;
@@ -148,7 +150,6 @@ class VulkanBackend : public ScoringBackend {
       }
       n_hyp += static_cast<uint32_t>(hyps[l].size());
       for (uint32_t w = 0; w < o.words; ++w) bounds.insert(bounds.end(), {cb.contour[w], cb.uncertain[w], cb.first[w], cb.always_short[w]});
-      info[l].plane_base = static_cast<uint32_t>(planes.size() / 8);
       info[l].crease_count = cb.crease_count;
       planes.resize(planes.size() + cb.list.size() * 8);
       float* dst = planes.data() + info[l].plane_base * 8;
