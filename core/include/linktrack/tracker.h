@@ -79,7 +79,11 @@ struct TrackerConfig {
   // and its chain fit, set for the plain score, lost more than the sharper
   // grid search gained (see the README).
   bool oriented_grid = false;
-  ViewpointGrid grid{3, 3, 2.0, Pivot::MeshCentre};           // the per-frame search
+  // The per-frame search: 5 x 5 at 3 degrees (the span of 7 x 7 at 2, half
+  // the templates: the chain fit refines below the step, re-acquisition
+  // covers larger errors; 0.8-1.1 points of in-view success lost on 32
+  // generated sequences, 2.3 ms a frame saved on lavapipe).
+  ViewpointGrid grid{2, 2, 3.0, Pivot::MeshCentre};
   ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
   // Prediction: "velocity" extrapolates each link's last motion (damped),
   // "constant" keeps its last world pose.
@@ -131,7 +135,7 @@ struct TrackerConfig {
   // is then tracked (if it also sits well by the states' thresholds) and its
   // motion starts afresh. A link counts as confirmed once it is tracked with
   // reacquire_confirm_in_image of its template in the image: until then it
-  // is searched every frame.
+  // is searched every frame. Runs with alignment "chain" (it fits by it).
   bool reacquire = true;
   double reacquire_step_deg = 7.0;
   double reacquire_margin_px = 0.25;
