@@ -313,10 +313,9 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
       }
     };
     keep_sitting_well();
-    out.timings.align_ms = ms_since(t);
-    t = Clock::now();
+    const auto t_reacquire = Clock::now();
     if (config_.reacquire && reacquire(edges, T_world_cam, occ_ptr, start, tracked, jumped) > 0) keep_sitting_well();
-    out.timings.reacquire_ms = ms_since(t);
+    out.timings.reacquire_ms = ms_since(t_reacquire);
     est = start;
   } else if (config_.alignment == "links") {
     for (int l = 0; l < n; ++l) {
@@ -324,10 +323,8 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
       AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est[l], config_.align);
       est[l] = T_world_cam * a.T_cam_link;
     }
-    out.timings.align_ms = ms_since(t);
-  } else {
-    out.timings.align_ms = ms_since(t);
   }
+  out.timings.align_ms = ms_since(t) - out.timings.reacquire_ms;
 
   // Step 14: the others from the chain (from the mount when nothing is tracked).
   t = Clock::now();
@@ -364,12 +361,12 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     const ChamferScore sc = chamfer(out.contours[l], edges, false);
     out.scores[l] = sc.score;
     out.inliers[l] = sc.inliers;
-    if (!tracked[l]) confirmed_[l] = false;
     if (tracked[l]) {
       out.states[l] = LinkState::Tracked;
       untracked_s_[l] = 0;
       continue;
     }
+    confirmed_[l] = false;  // its pose is a guess from here on
     // A filled link between two tracked neighbours is pinned by both joints.
     const int parent = arm_.parent_link(l);
     bool child_tracked = false;
