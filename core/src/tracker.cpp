@@ -143,7 +143,8 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     if ((tracked[l] && confirmed_[l] && !checkup) || parent < 0 || !tracked[parent]) continue;
     const int joint = arm_.parent_joint(l);
     const Eigen::Vector3d parent_axis = (T_cam_world.linear() * poses[parent].linear()) * arm_.links()[parent].axis();
-    hyps[l] = joint_cone_hypotheses(T, arm_.links()[l], parent_axis, arm_.joints()[joint].max_bend_deg,
+    hyps[l] = joint_cone_hypotheses(T, arm_.links()[l], parent_axis,
+                                    std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire_max_bend_deg),
                                     config_.reacquire_step_deg);
     candidate[l] = any = true;
   }

@@ -156,6 +156,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("two_starts", c.two_starts)
       .add("reacquire", c.reacquire)
       .add("reacquire_step_deg", c.reacquire_step_deg)
+      .add("reacquire_max_bend_deg", c.reacquire_max_bend_deg)
       .add("reacquire_margin_px", c.reacquire_margin_px)
       .add("reacquire_confirm_in_image", c.reacquire_confirm_in_image)
       .add("reacquire_check_every", c.reacquire_check_every)
@@ -178,6 +179,8 @@ void validate(const TrackerConfig& c, const std::string& where) {
     throw FormatError(where + ".alignment: expected \"chain\", \"links\" or \"none\", found \"" + c.alignment + "\"");
   if (!(c.reacquire_step_deg > 0 && c.reacquire_step_deg <= 90))
     throw FormatError(where + ".reacquire_step_deg: must be in (0, 90] degrees");
+  if (!(c.reacquire_max_bend_deg >= 0 && c.reacquire_max_bend_deg <= 180))
+    throw FormatError(where + ".reacquire_max_bend_deg: must be in [0, 180] degrees");
   if (!(c.reacquire_confirm_in_image >= 0 && c.reacquire_confirm_in_image <= 1))
     throw FormatError(where + ".reacquire_confirm_in_image: must be in [0, 1]");
   if (c.reacquire_check_every < 0) throw FormatError(where + ".reacquire_check_every: must be >= 0 (0: no check-ups)");

@@ -35,6 +35,7 @@ TrackerConfig changed_config() {
   c.start_from_grid = true;
   c.reacquire = false;
   c.reacquire_step_deg = 6.5;
+  c.reacquire_max_bend_deg = 40.0;
   c.reacquire_margin_px = 0.75;
   c.reacquire_confirm_in_image = 0.8;
   c.reacquire_check_every = 3;
@@ -115,6 +116,11 @@ TEST(TrackerConfig, BadValuesAndFilesAreErrors) {
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"motion_model": "magic"})", "c"), FormatError, "c.motion_model");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"alignment": "both"})", "c"), FormatError, "c.alignment");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"max_score_px": 0})", "c"), FormatError, "c.max_score_px");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_step_deg": 0})", "c"), FormatError, "c.reacquire_step_deg");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_confirm_in_image": 1.5})", "c"), FormatError,
+                   "c.reacquire_confirm_in_image");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_check_every": -1})", "c"), FormatError,
+                   "c.reacquire_check_every");
   EXPECT_THROW_MSG(TrackerConfig::from_json("{\"grid\": ", "c"), FormatError, "c: not valid JSON");
   test::TempDir dir;
   EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("absent.json")), FileError, "absent.json");

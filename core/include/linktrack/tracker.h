@@ -125,7 +125,9 @@ struct TrackerConfig {
   // matched now about a filled pose (not yet confirmed, below), and, every
   // reacquire_check_every frames, one tracked link in turn (a link held on
   // texture by the local fit is found again). The cone's axis directions lie
-  // on rings reacquire_step_deg apart up to the joint's max_bend_deg; they are
+  // on rings reacquire_step_deg apart up to the joint's max_bend_deg (at most
+  // reacquire_max_bend_deg: a joint without a limit would cost hundreds of
+  // templates a frame on lavapipe); they are
   // scored with the oriented score (engine.orientation_deg; texture has edges
   // near every sample, few along the contour), a sample outside the image
   // counting as the cone's median. The best template, fitted by the chain
@@ -138,6 +140,7 @@ struct TrackerConfig {
   // is searched every frame. Runs with alignment "chain" (it fits by it).
   bool reacquire = true;
   double reacquire_step_deg = 7.0;
+  double reacquire_max_bend_deg = 60.0;
   double reacquire_margin_px = 0.25;
   double reacquire_confirm_in_image = 0.95;
   int reacquire_check_every = 1;
