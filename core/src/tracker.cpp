@@ -183,12 +183,12 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     if (best < 0) continue;
     const double guess = r.samples[row] > 0 ? whole(0) : outside;
     // Confirmed only once the link is mostly in the image: until then it is searched again every frame.
-    const auto in_image = [&](const std::vector<Pose>& P) {
-      const auto tmpl = engine_.make_template(l, T_cam_world * P[l]);
+    const auto confirmable = [&](const std::vector<ContourSample>& tmpl) {
       return samples_inside(tmpl, cam.width(), cam.height()) >= config_.reacquire_confirm_in_image * tmpl.size();
     };
     if (whole(best) > guess - config_.reacquire_margin_px) {
-      confirmed_[l] = tracked[l] && in_image(poses);  // the guess is as good as any
+      // The guess is as good as any.
+      confirmed_[l] = tracked[l] && confirmable(engine_.make_template(l, T_cam_world * poses[l]));
       continue;
     }
     // The cone's best of many coarse templates beats a fitted guess by
@@ -202,30 +202,41 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     // the units of link l's (times its size).
     std::vector<int> affected = arm_.subtree(l);
     affected.push_back(arm_.parent_link(l));
-    auto fitted = [&](const std::vector<Pose>& P, bool oriented) {
-      double sum = 0;
+    // Each template is made once and scored both ways; link l's also says
+    // whether it could be confirmed there.
+    struct Fit {
+      double oriented = 0, plain = 0;
+      bool confirmable = false;
+    };
+    auto fitted = [&](const std::vector<Pose>& P) {
+      Fit f;
       for (int k : affected) {
         const auto tmpl = engine_.make_template(k, T_cam_world * P[k]);
-        const ChamferScore sc = chamfer(tmpl, edges, oriented);
-        const double size = static_cast<double>(tmpl.size()), in = std::min<double>(sc.count, size);
-        sum += sc.score * in + (oriented ? outside : config_.engine.inlier_px) * (size - in);
+        const double size = static_cast<double>(tmpl.size());
+        const ChamferScore o = chamfer(tmpl, edges, true), p = chamfer(tmpl, edges, false);
+        const double in_o = std::min<double>(o.count, size), in_p = std::min<double>(p.count, size);
+        f.oriented += o.score * in_o + outside * (size - in_o);
+        f.plain += p.score * in_p + config_.engine.inlier_px * (size - in_p);
+        if (k == l) f.confirmable = confirmable(tmpl);
       }
-      return sum / full;
+      f.oriented /= full;
+      f.plain /= full;
+      return f;
     };
-    const double s_trial = fitted(trial, true), s_guess = fitted(poses, true);
-    const double p_trial = fitted(trial, false), p_guess = fitted(poses, false);
+    const Fit at_trial = fitted(trial), at_guess = fitted(poses);
     // A confirmed link (a check-up) is moved only when the plain score agrees:
     // at 320x240 the ring edges beside a tube's silhouette fail the
     // orientation test at its true pose too, and a sound link was swung away.
     const bool was_confirmed = tracked[l] && confirmed_[l];
-    if (s_trial > s_guess - config_.reacquire_margin_px || (was_confirmed && p_trial > p_guess)) {
-      confirmed_[l] = tracked[l] && in_image(poses);
+    if (at_trial.oriented > at_guess.oriented - config_.reacquire_margin_px ||
+        (was_confirmed && at_trial.plain > at_guess.plain)) {
+      confirmed_[l] = tracked[l] && at_guess.confirmable;
       continue;
     }
     poses = trial;
     for (int d : arm_.subtree(l)) jumped[d] = true;
     tracked[l] = true;
-    confirmed_[l] = in_image(poses);
+    confirmed_[l] = at_trial.confirmable;
     ++moved;
   }
   return moved;

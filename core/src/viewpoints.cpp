@@ -54,4 +54,3 @@ std::vector<Pose> joint_cone_hypotheses(const Pose& T_cam_link, const Link& link
 }
 
 }  // namespace linktrack
-
