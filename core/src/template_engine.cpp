@@ -20,6 +20,8 @@ TemplateEngine::TemplateEngine(const Arm& arm, const Camera& camera, const Engin
   if (!(params.contour.spacing_px > 0)) throw FormatError("engine: spacing_px must be positive");
   if (!(params.inlier_px > 0)) throw FormatError("engine: inlier_px (L) must be positive");
   if (params.min_inliers < 0) throw FormatError("engine: min_inliers (M) must be >= 0");
+  if (params.occlusion_downsample < 1 || params.occlusion_downsample > 8)
+    throw FormatError("engine: occlusion_downsample must be 1 to 8");
   auto tables = std::make_shared<std::vector<ContourTable>>();
   for (const Link& l : arm.links()) {
     meshes_.push_back(l.mesh);
@@ -114,10 +116,29 @@ OcclusionImage TemplateEngine::render_occlusion(const std::vector<Pose>& T_cam_l
                       std::to_string(num_links()) + " links");
   // On a GPU the image is rendered there; on a CPU Vulkan device (lavapipe)
   // the C++ renderer does the same work in about half the time.
-  if (!renderer_)
-    renderer_ = std::make_unique<Renderer>(camera_, meshes_, backend_->device_type() == "cpu" ? "cpu" : device_, 1);
+  const int k = params_.occlusion_downsample;
+  if (!renderer_) {
+    // The same pinhole at 1/k: pixel centres map as (x + 0.5) / k - 0.5.
+    Eigen::Matrix3d K = camera_.K() / k;
+    K(2, 2) = 1.0;
+    K(0, 2) = (camera_.cx() + 0.5) / k - 0.5;
+    K(1, 2) = (camera_.cy() + 0.5) / k - 0.5;
+    const Camera small(K, {}, (camera_.width() + k - 1) / k, (camera_.height() + k - 1) / k, "engine occlusion");
+    renderer_ = std::make_unique<Renderer>(small, meshes_, backend_->device_type() == "cpu" ? "cpu" : device_, 1);
+  }
   RenderOutput r = renderer_->render_depth_labels(T_cam_link);
-  return {r.depth, r.label};
+  if (k == 1) return {r.depth, r.label};
+  // Nearest enlargement: full-size pixel x reads small pixel floor(x / k).
+  OcclusionImage out{cv::Mat(camera_.height(), camera_.width(), CV_32F),
+                     cv::Mat(camera_.height(), camera_.width(), CV_32S)};
+  for (int y = 0; y < camera_.height(); ++y) {
+    const float* dz = r.depth.ptr<float>(y / k);
+    const int* lb = r.label.ptr<int>(y / k);
+    float* oz = out.depth.ptr<float>(y);
+    int* ol = out.label.ptr<int>(y);
+    for (int x = 0; x < camera_.width(); ++x) oz[x] = dz[x / k], ol[x] = lb[x / k];
+  }
+  return out;
 }
 
 std::vector<ContourSample> TemplateEngine::make_template(int link, const Pose& T_cam_link) const {

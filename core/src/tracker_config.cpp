@@ -101,6 +101,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("inlier_px", c.engine.inlier_px)
       .add("min_inliers", c.engine.min_inliers)
       .add("occlusion_margin_m", c.engine.occlusion_margin_m)
+      .add("occlusion_downsample", c.engine.occlusion_downsample)
       .add("orientation_deg", c.engine.orientation_deg)
       .add("threads", c.engine.threads);
   Fields refine;
@@ -188,6 +189,8 @@ void validate(const TrackerConfig& c, const std::string& where) {
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
   if (!(c.min_oriented_ratio >= 0 && c.min_oriented_ratio <= 1))
     throw FormatError(where + ".min_oriented_ratio: must be in [0, 1]");
+  if (c.engine.occlusion_downsample < 1 || c.engine.occlusion_downsample > 8)
+    throw FormatError(where + ".engine.occlusion_downsample: must be 1 to 8 (1: the camera's resolution)");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
     throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }

@@ -110,11 +110,12 @@ void bind_engine(py::module_& m) {
       "Every link's templates at all hypotheses, scored against a distance image in one pass.\n\n"
       "device: None for the default Vulkan device, a device name, or 'cpu' for the C++ reference.\n"
       "Parameters: spacing_px, crease_deg, near_m, inlier_px (L), min_inliers (M), occlusion_margin_m, "
+      "occlusion_downsample (the occlusion image's resolution divisor), "
       "orientation_deg (with a direction image: the largest angle between a sample's contour and the nearest "
       "edge for an inlier), threads.")
       .def(py::init([](const Arm& arm, const Camera& camera, py::object device, double spacing_px,
                        double crease_deg, double near_m, double inlier_px, int min_inliers,
-                       double occlusion_margin_m, double orientation_deg, int threads) {
+                       double occlusion_margin_m, int occlusion_downsample, double orientation_deg, int threads) {
              EngineParams p;
              p.contour.spacing_px = spacing_px;
              p.contour.crease_deg = crease_deg;
@@ -122,6 +123,7 @@ void bind_engine(py::module_& m) {
              p.inlier_px = inlier_px;
              p.min_inliers = min_inliers;
              p.occlusion_margin_m = occlusion_margin_m;
+             p.occlusion_downsample = occlusion_downsample;
              p.orientation_deg = orientation_deg;
              p.threads = threads;
              std::string dev = device.is_none() ? "" : device.cast<std::string>();
@@ -130,7 +132,7 @@ void bind_engine(py::module_& m) {
            }),
            py::arg("arm"), py::arg("camera"), py::arg("device") = py::none(), py::arg("spacing_px") = 3.0,
            py::arg("crease_deg") = 35.0, py::arg("near_m") = 0.01, py::arg("inlier_px") = 8.0,
-           py::arg("min_inliers") = 15, py::arg("occlusion_margin_m") = 0.004, py::arg("orientation_deg") = 30.0,
+           py::arg("min_inliers") = 15, py::arg("occlusion_margin_m") = 0.004, py::arg("occlusion_downsample") = 1, py::arg("orientation_deg") = 30.0,
            py::arg("threads") = 0)
       .def_property_readonly("device_name", &TemplateEngine::device_name)
       .def_property_readonly("on_device", &TemplateEngine::on_device)

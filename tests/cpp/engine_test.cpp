@@ -280,10 +280,28 @@ TEST(EngineAgreement, DeviceMatchesReferenceOnRandomScenes) {
       const float a = angle.at<float>(p[0], p[1]);
       t = cv::Vec2f(std::cos(a), std::sin(a));
     });
-    for (const bool oriented : {false, true}) {
-      SCOPED_TRACE(oriented ? "oriented" : "plain");
+    // An occlusion image with two regions: link 0 in front of everything
+    // over the box of link 1's first template (it hides link 1 there), and
+    // link 1 behind everything over the rest of link 2's box (it hides nothing).
+    OcclusionImage occ{cv::Mat(cam.height(), cam.width(), CV_32F, cv::Scalar(INFINITY)),
+                       cv::Mat(cam.height(), cam.width(), CV_32S, cv::Scalar(-1))};
+    const cv::Rect image_rect(0, 0, cam.width(), cam.height());
+    auto box_of = [&](int l) {
+      std::vector<cv::Point2f> px;
+      for (const auto& q : cpu.make_template(l, hyps[l][0])) px.emplace_back(q.px.x(), q.px.y());
+      return px.empty() ? cv::Rect() : cv::boundingRect(px) & image_rect;
+    };
+    occ.depth(box_of(2)).setTo(50.f);
+    occ.label(box_of(2)).setTo(1);
+    occ.depth(box_of(1)).setTo(0.05f);
+    occ.label(box_of(1)).setTo(0);
+    long long unoccluded_total = 0;
+    for (const int mode : {0, 1, 2}) {
+      const bool oriented = mode == 1, occluded = mode == 2;
+      SCOPED_TRACE(oriented ? "oriented" : occluded ? "occluded" : "plain");
       const cv::Mat* d = oriented ? &dir : nullptr;
-      ScoreResult a = cpu.score(dist, hyps, nullptr, d), b = dev.score(dist, hyps, nullptr, d);
+      const OcclusionImage* o = occluded ? &occ : nullptr;
+      ScoreResult a = cpu.score(dist, hyps, o, d), b = dev.score(dist, hyps, o, d);
       long long total = 0, diff_samples = 0, diff_inliers = 0, compared = 0, inl = 0;
       int bad_mean = 0;
       for (int l = 0; l < arm.num_links(); ++l)
@@ -300,6 +318,21 @@ TEST(EngineAgreement, DeviceMatchesReferenceOnRandomScenes) {
         }
       ASSERT_GT(total, 5000);
       if (oriented) EXPECT_GT(inl, total / 20) << "the orientation test should keep some inliers";
+      if (mode == 0) unoccluded_total = total;
+      if (occluded) {
+        // A sample goes where the image shows another link nearer than it.
+        long long kept = 0;
+        for (int l = 0; l < arm.num_links(); ++l)
+          for (size_t h = 0; h < hyps[l].size(); ++h)
+            for (const auto& q : cpu.make_template(l, hyps[l][h])) {
+              const int x = static_cast<int>(std::floor(q.px.x() + 0.5f)), y = static_cast<int>(std::floor(q.px.y() + 0.5f));
+              if (x < 0 || y < 0 || x >= cam.width() || y >= cam.height()) continue;
+              const int lab = occ.label.at<int>(y, x);
+              kept += !(lab >= 0 && lab != l && occ.depth.at<float>(y, x) < q.depth - params.occlusion_margin_m);
+            }
+        EXPECT_EQ(total, kept) << "samples kept under the occlusion image";
+        EXPECT_LT(total, unoccluded_total) << "the occlusion image should hide some samples";
+      }
       EXPECT_LE(diff_samples, total / 1000) << "samples differ: " << diff_samples << " of " << total;
       EXPECT_LE(diff_inliers, total / 1000) << "inliers differ: " << diff_inliers << " of " << total;
       EXPECT_LE(bad_mean, compared / 1000) << "mean distances off by > 1e-3 px";
@@ -308,6 +341,54 @@ TEST(EngineAgreement, DeviceMatchesReferenceOnRandomScenes) {
       EXPECT_LE(best_diff, 1) << "best templates differ";
     }
   }
+}
+
+// The occlusion image is rendered at half resolution and enlarged: it must
+// agree with the full-resolution render on all but the pixels along the
+// outlines.
+TEST(Engine, HalfResolutionOcclusionMatchesTheFullRender) {
+  std::mt19937 rng(test::test_seed() + 2);
+  Arm arm = test::random_arm(rng, 4);
+  Camera cam = test::test_camera(639, 479, 500.0);  // odd sizes: the last row and column have half a pixel
+  EngineParams full_params, half_params;
+  full_params.occlusion_downsample = 1;
+  half_params.occlusion_downsample = 2;
+  TemplateEngine full(arm, cam, full_params, "cpu"), half(arm, cam, half_params, "cpu");
+  std::vector<Pose> T(arm.num_links());
+  for (Pose& p : T) p = test::random_pose_in_view(rng);
+  const OcclusionImage a = full.render_occlusion(T), b = half.render_occlusion(T);
+  ASSERT_EQ(b.label.size(), a.label.size());
+  ASSERT_EQ(b.depth.type(), CV_32F);
+  // Along outlines, and where a surface runs steeply away, a pixel reads its
+  // neighbour's value: a few per cent of the arm's pixels.
+  long long arm_px = 0, label_differs = 0, depth_differs = 0;
+  for (int y = 0; y < cam.height(); ++y)
+    for (int x = 0; x < cam.width(); ++x) {
+      const int la = a.label.at<int>(y, x), lb = b.label.at<int>(y, x);
+      arm_px += la >= 0;
+      label_differs += la != lb;
+      depth_differs += la >= 0 && la == lb && std::abs(a.depth.at<float>(y, x) - b.depth.at<float>(y, x)) > 0.01f;
+    }
+  ASSERT_GT(arm_px, 5000) << "the links should cover part of the image";
+  EXPECT_LT(label_differs, arm_px / 20) << label_differs << " of " << arm_px << " arm pixels differ in label";
+  EXPECT_LT(depth_differs, arm_px / 50) << depth_differs << " of " << arm_px << " arm pixels differ in depth";
+  // No shift: the links' regions have the same centroids on average (a
+  // pixel-centre slip of the small camera would move them all alike; one
+  // link alone moves by a few tenths where another link cuts its region).
+  double dx = 0, dy = 0, area = 0;
+  for (int l = 0; l < arm.num_links(); ++l) {
+    const cv::Moments ma = cv::moments(a.label == l, true), mb = cv::moments(b.label == l, true);
+    if (ma.m00 < 200 || mb.m00 < 200) continue;
+    dx += ma.m00 * (mb.m10 / mb.m00 - ma.m10 / ma.m00);
+    dy += ma.m00 * (mb.m01 / mb.m00 - ma.m01 / ma.m00);
+    area += ma.m00;
+  }
+  ASSERT_GT(area, 0);
+  EXPECT_LT(std::abs(dx / area), 0.3) << "x shift of the half-resolution render";
+  EXPECT_LT(std::abs(dy / area), 0.3) << "y shift of the half-resolution render";
+  EngineParams bad;
+  bad.occlusion_downsample = 0;
+  EXPECT_THROW_MSG(TemplateEngine(arm, cam, bad, "cpu"), FormatError, "occlusion_downsample");
 }
 
 TEST(EngineAgreement, BestSelectionOnDeviceMatchesReference) {

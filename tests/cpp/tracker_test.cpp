@@ -26,6 +26,7 @@ TrackerConfig changed_config() {
   c.edges.min_segment_px = 9;
   c.engine.min_inliers = 7;
   c.engine.contour.spacing_px = 2.25;
+  c.engine.occlusion_downsample = 2;
   c.grid = ViewpointGrid{2, 3, 0.75, Pivot::Proximal};
   c.recovery_grid.delta_deg = 6.5;
   c.motion_model = "constant";
@@ -121,6 +122,8 @@ TEST(TrackerConfig, BadValuesAndFilesAreErrors) {
                    "c.reacquire_confirm_in_image");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_check_every": -1})", "c"), FormatError,
                    "c.reacquire_check_every");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"engine": {"occlusion_downsample": 0}})", "c"), FormatError,
+                   "c.engine.occlusion_downsample");
   EXPECT_THROW_MSG(TrackerConfig::from_json("{\"grid\": ", "c"), FormatError, "c: not valid JSON");
   test::TempDir dir;
   EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("absent.json")), FileError, "absent.json");

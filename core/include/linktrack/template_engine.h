@@ -38,6 +38,12 @@ struct EngineParams {
   // when the depth image of the arm at its predicted poses shows another link
   // in front of it by more than this margin.
   double occlusion_margin_m = 0.004;
+  // The occlusion image is rendered at 1/occlusion_downsample of the camera's
+  // resolution and enlarged (nearest). 2 renders a quarter of the pixels and
+  // saves about 1 ms a frame on the sample with lavapipe; it is not the
+  // default because it flipped a re-acquisition test case (a link swung
+  // 30 degrees stayed off) while the 16 generated sequences moved by +1.3 ± 2.8 points.
+  int occlusion_downsample = 1;
   // Oriented matching (beyond the patent): with an edge-direction image, a
   // sample is an inlier only when its contour runs within this angle of the
   // nearest edge's tangent (along_edge() in contours.h). Over texture most
