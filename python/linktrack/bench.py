@@ -652,6 +652,32 @@ def run_accuracy(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_spread(args: argparse.Namespace) -> int:
+    from .spread import bench_spread
+    t0 = time.perf_counter()
+    with sequence_source(args.sequence, 30) as (path, source):
+        print(f"{path} ({source}): {args.runs} runs, meshes scaled by f and their scale by 1/f "
+              f"(f = 1: as given), config: {args.config or 'defaults'}")
+        head = f"{'f':>6}{'success':>10}{'t mm':>8}" + (f"{'baseline':>11}" if args.baseline else "")
+        print(head + "\n" + "-" * len(head), flush=True)
+
+        def row(r):
+            line = f"{r['factor']:>6.1f}{_pct(r['success']):>10}{r['t_median_mm']:>8.1f}"
+            print(line + (f"{_pct(r['baseline_success']):>11}" if "baseline_success" in r else ""), flush=True)
+
+        r = bench_spread(path, args.runs, args.config, args.baseline, progress=row)
+    print("-" * len(head))
+    sd = "" if r["std"] is None else f", sd {100 * r['std']:.1f}"
+    print(f"in-view success: mean {100 * r['mean']:.1f}%{sd}, range {_pct(r['min'])} - {_pct(r['max'])}")
+    p = r.get("paired")
+    if p:
+        sd = "" if p["std"] is None else f" (sd {100 * p['std']:.1f})"
+        print(f"paired against the baseline: {100 * p['mean']:+.1f} points{sd}; better on {p['better']}, "
+              f"worse on {p['worse']} of {len(r['rows'])} runs")
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 # --------------------------------------------------------------------------
 # Command line
 
@@ -702,3 +728,16 @@ def register(sub) -> None:
                    help="a second configuration (JSON, or 'defaults') tracked on the same sequences: prints the "
                         "paired difference in success with its standard error")
     a.set_defaults(func=run_accuracy)
+
+    s = bs.add_parser("spread", help="one sequence's accuracy under rounding-level changes of its meshes",
+                      description="Tracks the sequence as given and copies whose mesh vertices are multiplied by "
+                                  "f = 1.1, 1.2, ... and their scale divided by f (the geometry moves by about "
+                                  "1e-7): the tracker's discrete decisions can flip on that, so one run is one "
+                                  "draw. Prints each run's in-view success and their mean, sd and range.")
+    s.add_argument("--sequence", help="sequence folder with ground truth (default: the shared sample)")
+    s.add_argument("--runs", type=int_at_least(1), default=8, help="copies tracked, the original first (default 8)")
+    s.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
+    s.add_argument("--baseline", metavar="FILE",
+                   help="a second configuration (JSON, or 'defaults') tracked on the same copies: prints the "
+                        "paired difference")
+    s.set_defaults(func=run_spread)

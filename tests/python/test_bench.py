@@ -127,3 +127,31 @@ def test_bench_accuracy_pairs_a_configuration_with_a_baseline(tmp_path, capsys):
     assert r["paired"]["stderr"] == pytest.approx(np.std(d, ddof=1) / np.sqrt(2))
     assert r["paired"]["better"] == sum(x > 0 for x in d) and r["paired"]["worse"] == sum(x < 0 for x in d)
     assert "baseline_success" not in plain["rows"][0] and "paired" not in plain
+
+
+def test_perturbed_copy_moves_the_geometry_by_rounding_only(sample_dir, tmp_path):
+    from linktrack import spread
+    import linktrack
+    copy = spread.perturbed_copy(sample_dir, 1.3, str(tmp_path / "copy"))
+    a, b = linktrack.Sequence.open(sample_dir), linktrack.Sequence.open(copy)
+    assert b.frames == a.frames and b.arm.link_names == a.arm.link_names
+    moved = False  # f = 1.3 is not a power of 2: some vertices round differently
+    for la, lb in zip(a.arm.links, b.arm.links):
+        va, vb = np.asarray(la.mesh.vertices, float), np.asarray(lb.mesh.vertices, float)
+        assert lb.scale == pytest.approx(1 / 1.3)
+        assert np.abs(va - vb).max() <= 1e-6 * np.abs(va).max()
+        moved = moved or not np.array_equal(va, vb)
+        np.testing.assert_array_equal(la.proximal, lb.proximal)
+    assert moved
+    np.testing.assert_array_equal(b.image(5), a.image(5))
+    np.testing.assert_array_equal(b.camera_poses, a.camera_poses)
+
+
+def test_bench_spread_on_a_short_sequence(tmp_path, capsys):
+    from linktrack import synth
+    seq = str(tmp_path / "seq")
+    synth.generate(seq, frames=4, width=320, height=240, seed=2, progress=False)
+    rc, out, err = run(["spread", "--sequence", seq, "--runs", "2", "--baseline", "defaults"], capsys)
+    assert rc == 0, err
+    assert "   1.0" in out and "   1.1" in out
+    assert "in-view success: mean" in out and "range" in out and "paired against the baseline: +0.0 points" in out

@@ -1,0 +1,111 @@
+"""How far one sequence's result moves under rounding-level changes (`linktrack bench spread`).
+
+The tracker takes discrete decisions every frame (the grid's best, a
+re-acquisition's jump, which chain-fit start wins), so a change of the
+inputs at the float-rounding level can flip one and send a run elsewhere:
+on the shared sample the in-view success ranged over 80-95 % this way. One
+run of one sequence is then one draw; this bench makes several. Each copy
+rewrites the arm's meshes with their vertices multiplied by a factor f (as
+float32) and the link's `scale` divided by f, so the geometry moves by about
+1e-7 of its size and nothing else changes (images, poses and ground truth are
+the original files, referred to by absolute paths).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+
+import numpy as np
+
+from . import _core
+
+
+def perturbation_factors(runs: int) -> list[float]:
+    """The mesh factors of `runs` copies: 1 (the sequence as given), then 1.1, 1.2, ..."""
+    return [1.0] + [round(1.0 + 0.1 * k, 1) for k in range(1, runs)]
+
+
+def _write_binary_stl(path: str, vertices: np.ndarray, triangles: np.ndarray) -> None:
+    v = vertices.astype(np.float32)
+    tri = v[triangles]  # (m, 3, 3)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    rec = np.zeros(len(tri), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+    rec["n"], rec["v"] = n, tri
+    with open(path, "wb") as f:
+        f.write(b"linktrack bench spread".ljust(80, b" "))
+        f.write(np.uint32(len(tri)).tobytes())
+        f.write(rec.tobytes())
+
+
+def perturbed_copy(seq_dir: str, factor: float, out_dir: str) -> str:
+    """A sequence folder in out_dir whose arm's meshes are scaled by `factor` and their `scale` by 1/factor."""
+    seq_dir = os.path.abspath(seq_dir)
+    seq_json = os.path.join(seq_dir, "sequence.json")
+    with open(seq_json) as f:
+        meta = json.load(f)
+    arm_json = os.path.join(seq_dir, meta["arm"])
+    with open(arm_json) as f:
+        arm_meta = json.load(f)
+    arm = _core.Arm.from_json(arm_json)
+    loaded = {link.name: link for link in arm.links}
+    os.makedirs(os.path.join(out_dir, "arm", "meshes"), exist_ok=True)
+    for i, entry in enumerate(arm_meta["links"]):
+        link = loaded[entry["name"]]
+        mesh_file = os.path.join("meshes", f"{i:02d}.stl")
+        # The loaded vertices carry the link's scale already.
+        _write_binary_stl(os.path.join(out_dir, "arm", mesh_file), np.asarray(link.mesh.vertices, float) * factor,
+                          np.asarray(link.mesh.triangles))
+        entry["mesh"] = mesh_file
+        entry["scale"] = 1.0 / factor
+    with open(os.path.join(out_dir, "arm", "arm.json"), "w") as f:
+        json.dump(arm_meta, f, indent=1)
+    meta["arm"] = "arm/arm.json"
+    for key in ("image_dir", "camera_poses", "initial_link_poses", "ground_truth"):
+        if key in meta:
+            meta[key] = os.path.join(seq_dir, meta[key])
+    with open(os.path.join(out_dir, "sequence.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+    return out_dir
+
+
+def bench_spread(sequence: str, runs: int = 8, config: str | None = None, baseline: str | None = None,
+                 progress=None) -> dict:
+    """Tracks `runs` copies of a sequence (perturbation_factors) and returns the spread of the in-view success.
+
+    config, baseline: configurations as for bench accuracy (baseline: tracked on the same copies too, for a
+    paired difference). progress: called with each run's row. Returns rows (factor, success, t_median_mm,
+    baseline_success), mean, std, min, max of success, and with a baseline paired (mean, std, better, worse).
+    """
+    from .bench import _config_dict, _track_and_evaluate
+    if runs < 1:
+        raise ValueError(f"bench spread: runs must be at least 1, got {runs}")
+    if not os.path.isfile(os.path.join(sequence, "sequence.json")):
+        raise FileNotFoundError(f"{sequence}: no sequence.json")
+    cfg = json.dumps(_config_dict(config))
+    base_cfg = None if baseline is None else json.dumps(_config_dict(None if baseline == "defaults" else baseline))
+    rows = []
+    tmp = tempfile.mkdtemp(prefix="linktrack-spread-")
+    try:
+        for k, factor in enumerate(perturbation_factors(runs)):
+            path = sequence if factor == 1.0 else perturbed_copy(sequence, factor, os.path.join(tmp, f"copy{k}"))
+            o = _track_and_evaluate(path, cfg)[1]
+            row = {"factor": factor, "success": o["success"], "t_median_mm": o["t_median_mm"]}
+            if base_cfg is not None:
+                row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
+            rows.append(row)
+            if progress:
+                progress(row)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    s = np.array([r["success"] for r in rows], float)
+    out = {"sequence": sequence, "config": config or "defaults", "rows": rows, "mean": float(s.mean()),
+           "std": float(s.std(ddof=1)) if s.size > 1 else None, "min": float(s.min()), "max": float(s.max())}
+    if base_cfg is not None:
+        d = np.array([r["success"] - r["baseline_success"] for r in rows], float)
+        out["baseline"] = baseline
+        out["paired"] = {"mean": float(d.mean()), "std": float(d.std(ddof=1)) if d.size > 1 else None,
+                         "better": int((d > 0).sum()), "worse": int((d < 0).sum())}
+    return out
