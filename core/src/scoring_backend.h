@@ -20,6 +20,9 @@ struct ScoringInput {
   float spacing_px = 3.f, near_m = 0.01f, inlier_px = 8.f, occlusion_margin_m = 0.004f;
   int min_inliers = 15;
   int max_hypotheses = 0;
+  // Nonzero: names this call's images; a backend that holds the images of
+  // the same id from an earlier call need not copy them again.
+  uint64_t images_id = 0;
 };
 
 class ScoringBackend {

@@ -63,7 +63,7 @@ void TemplateEngine::check_inputs(const cv::Mat& distance, const std::vector<std
 }
 
 ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<std::vector<Pose>>& hyps,
-                                  const OcclusionImage* occlusion, const cv::Mat* direction_in) {
+                                  const OcclusionImage* occlusion, const cv::Mat* direction_in, uint64_t images_id) {
   const auto t0 = std::chrono::steady_clock::now();
   check_inputs(distance_in, hyps, occlusion, direction_in);
   const cv::Mat distance = distance_in.isContinuous() ? distance_in : distance_in.clone();
@@ -95,6 +95,7 @@ ScoreResult TemplateEngine::score(const cv::Mat& distance_in, const std::vector<
   }
   in.min_inliers = params_.min_inliers;
   in.max_hypotheses = max_n;
+  in.images_id = images_id;
 
   ScoreResult r;
   r.num_links = num_links();

@@ -100,7 +100,7 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   std::vector<std::vector<Pose>> hyps(n);
   for (int l = 0; l < n; ++l)
     hyps[l] = viewpoint_hypotheses(T_cam_world * predicted[l], grid_pivot(arm_.links()[l], grid.pivot), grid);
-  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges, config_));
+  ScoreResult r = engine_.score(edges.distance, hyps, occ, directions(edges, config_), images_id_);
   out.timings.engine = r.timings;
   const int centre = grid.index(0, 0);
   for (int l = 0; l < n; ++l) {
@@ -149,7 +149,8 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     candidate[l] = any = true;
   }
   if (!any) return 0;
-  const ScoreResult r = engine_.score(edges.distance, hyps, occ, edges.direction.empty() ? nullptr : &edges.direction);
+  const ScoreResult r = engine_.score(edges.distance, hyps, occ, edges.direction.empty() ? nullptr : &edges.direction,
+                                      images_id_);
   int moved = 0;
   for (int l : arm_.order()) {
     // A link that moved with its parent here was scored where it hung before: next frame.
@@ -247,6 +248,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   const int n = arm_.num_links();
   TrackStep out;
   out.frame = frame_++;
+  ++images_id_;
 
   auto t = Clock::now();
   const EdgeResult edges = edges_.process(image);

@@ -211,6 +211,36 @@ TEST(Engine, AMovedEngineScoresAsBefore) {
   }
 }
 
+// A call naming the images of the one before (images_id) scores them
+// without copying them again: on the device a changed image under the same
+// id is not seen (that is the promise the caller makes), a new id is, and an
+// image the first call did not pass is copied by the second.
+TEST(Engine, ImagesNamedByTheSameIdAreCopiedOnce) {
+  std::mt19937 rng(test::test_seed() + 5);
+  Arm arm = test::random_arm(rng, 2);
+  Camera cam = test::test_camera();
+  TemplateEngine cpu(arm, cam, {}, "cpu"), dev(arm, cam, {}, "");
+  std::vector<std::vector<Pose>> hyps(2);
+  for (auto& h : hyps) {
+    const Pose c = test::random_pose_in_view(rng);
+    for (int k = 0; k < 20; ++k) h.push_back(test::perturb(rng, c, 3.0, 3.0));
+  }
+  cv::Mat d1(cam.height(), cam.width(), CV_32F), d2;
+  cv::randu(d1, 0.f, 12.f);
+  d2 = 12.f - d1;
+  cv::Mat dir(cam.height(), cam.width(), CV_32FC2, cv::Scalar(1.f, 0.f));
+  const ScoreResult want1 = cpu.score(d1, hyps), want2 = cpu.score(d2, hyps), want2o = cpu.score(d2, hyps, nullptr, &dir);
+  ASSERT_NE(want1.inliers, want2.inliers);
+  ASSERT_NE(want2.inliers, want2o.inliers);
+  EXPECT_EQ(dev.score(d1, hyps, nullptr, nullptr, 7).inliers, want1.inliers);
+  EXPECT_EQ(dev.score(d2, hyps, nullptr, nullptr, 7).inliers, want1.inliers) << "id 7 again: d1 is kept";
+  EXPECT_EQ(dev.score(d2, hyps, nullptr, nullptr, 8).inliers, want2.inliers) << "a new id: d2 is copied";
+  EXPECT_EQ(dev.score(d2, hyps, nullptr, &dir, 8).inliers, want2o.inliers) << "the direction image is new to id 8";
+  EXPECT_EQ(dev.score(d1, hyps).inliers, want1.inliers) << "id 0: always copied";
+  EXPECT_EQ(dev.score(d2, hyps, nullptr, nullptr, 0).inliers, want2.inliers);
+  EXPECT_EQ(cpu.score(d2, hyps, nullptr, nullptr, 0).inliers, want2.inliers);
+}
+
 TEST(Engine, OutsideTheImageKeepsNoInliersAndAnEmptyListSkipsItsLink) {
   std::mt19937 rng(test::test_seed());
   Arm arm = test::random_arm(rng, 2);

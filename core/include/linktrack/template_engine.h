@@ -95,8 +95,13 @@ class TemplateEngine {
   // occlusion: optional depth/label image of the arm at its predicted poses
   // (render_occlusion). direction: optional CV_32FC2 unit tangent of the
   // nearest edge per pixel (EdgeResult::direction) for oriented matching.
+  // images_id: nonzero names the images of this call (distance, occlusion,
+  // direction); a later call with the same id promises the same images, and
+  // on a device they are not copied again (the tracker's grid search and its
+  // re-acquisition share one frame's). 0: always copied.
   ScoreResult score(const cv::Mat& distance, const std::vector<std::vector<Pose>>& hypotheses,
-                    const OcclusionImage* occlusion = nullptr, const cv::Mat* direction = nullptr);
+                    const OcclusionImage* occlusion = nullptr, const cv::Mat* direction = nullptr,
+                    uint64_t images_id = 0);
 
   // The depth and link-label image of the whole arm at T_cam_link per link,
   // rendered on the engine's GPU (by the C++ renderer for "cpu" and for CPU

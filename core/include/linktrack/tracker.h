@@ -72,12 +72,19 @@ inline RefineParams tracker_refine_defaults() {
 // nothing).
 struct TrackerConfig {
   std::string device;  // "" = default Vulkan device, a device name, or "cpu"
-  EdgeParams edges;  // directions are computed when oriented_grid or min_oriented_ratio is on
+  EdgeParams edges;  // directions are computed when oriented_grid, reacquire or min_oriented_ratio is on
   EngineParams engine;
-  // The grid search with oriented matching (engine.orientation_deg).
-  // Off by default: on the sequences measured so far the loop's thresholds
-  // and its chain fit, set for the plain score, lost more than the sharper
-  // grid search gained (see the README).
+  // The grid search with oriented matching (engine.orientation_deg): over
+  // texture a template finds edges near every sample, few running along its
+  // contour, and the states' thresholds then judge the oriented inliers. With
+  // re-acquisition it gained +6.0 +- 3.3 and +1.7 +- 1.8 points on two sets
+  // of 16 generated sequences and +2.2 on the sample's spread (bench
+  // spread); the gain is in the judging (a link left on texture stops being
+  // tracked and is searched again: with the plain score judging the oriented
+  // pick it was +1.2 and -1.5). It stays off because at 320x240, where a
+  // tube's true pose fails the orientation test for half its samples, it
+  // left a returning arm 40-100 mm off (test_arm_vanishes_and_comes_back),
+  // and at 640x480 it re-acquired a link started 20-30 degrees off 8 frames later.
   bool oriented_grid = false;
   // The per-frame search: 5 x 5 at 3 degrees (the span of 7 x 7 at 2, half
   // the templates: the chain fit refines below the step, re-acquisition
@@ -235,6 +242,7 @@ class Tracker {
   // filled pose, half out of the image, is not yet confirmed).
   std::vector<bool> confirmed_;
   int frame_ = 0;
+  uint64_t images_id_ = 0;  // names each step's images for the engine (uploaded once a frame)
   bool have_previous_ = false;
   double fps_ = 30.0;
   double ring_angle_deg_ = 0.0;

@@ -170,7 +170,6 @@ class VulkanBackend : public ScoringBackend {
     results_.reserve(ctx_, n_results * sizeof(vk::TemplateResultGpu));
     best_buf_.reserve(ctx_, n_links * sizeof(int32_t));
     reserve_view(poses_, poses_view_, poses.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
-    reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
     reserve_view(bounds_, bounds_view_, bounds.size() * sizeof(uint32_t), VK_FORMAT_R32G32B32A32_UINT);
     reserve_view(verts_, verts_view_, verts.size() * sizeof(float), VK_FORMAT_R32G32B32A32_SFLOAT);
     reserve_view(adj_, adj_view_, adj.size() * sizeof(uint32_t), VK_FORMAT_R32_UINT);
@@ -182,18 +181,30 @@ class VulkanBackend : public ScoringBackend {
     verts_.copy_from_cpu(verts);
     adj_.copy_from_cpu(adj);
     planes_.copy_from_cpu(planes);
-    distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
+    // The images once per frame: a call naming the images of the last one
+    // (the tracker's grid and its re-acquisition) copies only what is new.
+    // A buffer that has to grow is new memory, so it is copied again.
+    if (in.images_id == 0 || in.images_id != images_id_) held_ = {};
+    images_id_ = in.images_id;
+    auto grows = [](const vk::Buffer& b, size_t bytes) { return !b.valid() || b.size() < bytes; };
+    if (!held_.distance || grows(distance_, image_bytes)) {
+      reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
+      distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
+      held_.distance = true;
+    }
     const bool occ = in.occlusion != nullptr;
-    if (occ) {
+    if (occ && (!held_.occlusion || grows(occ_depth_, image_bytes))) {
       reserve_view(occ_depth_, occ_depth_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
       reserve_view(occ_label_, occ_label_view_, image_bytes, VK_FORMAT_R32_SINT);
       occ_depth_.copy_from_cpu(in.occlusion->depth.ptr<float>(), image_bytes);
       occ_label_.copy_from_cpu(in.occlusion->label.ptr<int>(), image_bytes);
+      held_.occlusion = true;
     }
     const bool orient = in.direction != nullptr;
-    if (orient) {
+    if (orient && (!held_.direction || grows(direction_, 2 * image_bytes))) {
       reserve_view(direction_, direction_view_, 2 * image_bytes, VK_FORMAT_R32G32_SFLOAT);
       direction_.copy_from_cpu(in.direction->ptr<float>(), 2 * image_bytes);
+      held_.direction = true;
     }
     out.timings.upload_ms = ms_since(t_start);
 
@@ -268,6 +279,10 @@ class VulkanBackend : public ScoringBackend {
 
   vk::Context ctx_;
   std::string name_;
+  uint64_t images_id_ = 0;  // the images the buffers hold (0: none named)
+  struct {
+    bool distance = false, occlusion = false, direction = false;
+  } held_;
   SharedTables tables_;  // the host decides per call which segments need classifying
   std::vector<LinkTables> links_tables_;
   uint32_t max_words_ = 1;
