@@ -669,6 +669,30 @@ TEST(RenderDevice, DeterministicAndReusable) {
   EXPECT_EQ(cv::countNonZero(e.color.reshape(1)), 0);
 }
 
+// The C++ renderer reuses its output buffers once nobody holds them: an
+// image the caller kept must not change under the next render.
+TEST(RenderDevice, AKeptImageIsNotOverwritten) {
+  std::mt19937 rng(test::test_seed() + 506);
+  Scene sc = random_scene(rng, false);
+  std::vector<Pose> moved = sc.poses;
+  for (Pose& p : moved) p.translation().x() += 0.05;
+  for (const std::string device : {"cpu", ""}) {
+    SCOPED_TRACE(device.empty() ? "vulkan" : device);
+    Renderer r(sc.camera, sc.meshes, device, 1);
+    const RenderOutput kept = r.render_depth_labels(sc.poses);
+    const cv::Mat depth = kept.depth.clone(), label = kept.label.clone();
+    const RenderOutput other = r.render_depth_labels(moved);
+    ASSERT_GT(cv::countNonZero(other.label != label), 0) << "the moved arm should render differently";
+    EXPECT_EQ(cv::countNonZero(kept.label != label), 0);
+    EXPECT_EQ(std::memcmp(kept.depth.data, depth.data, depth.total() * sizeof(float)), 0);
+    {
+      const RenderOutput dropped = r.render_depth_labels(moved);  // released at once: its buffers are reused
+    }
+    const RenderOutput again = r.render_depth_labels(sc.poses);
+    EXPECT_EQ(cv::countNonZero(again.label != label), 0);
+  }
+}
+
 TEST(RenderErrors, BadInputsNameTheProblem) {
   const Camera cam = make_camera(100, 100, 0, 31.5, 23.5, 64, 48);
   const auto cube = cube_mesh(0.2f);

@@ -3,12 +3,17 @@
 // operation in the same order (see render_internal.h). Differences kept on
 // purpose, none of which changes a result: it tests every sample in a
 // triangle's bounds (the shaders skip what float row bounds rule out, and
-// share the work out through lists of bands and tiles), and it keeps
-// (depth, index) in one pass where the device needs two atomic passes.
+// share the work out through lists of bands and tiles), it keeps
+// (depth, index) in one pass where the device needs two atomic passes, and
+// it fills bands of rows on all cores (the least (depth, index) per sample
+// does not depend on the order).
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
 
 #include "render_internal.h"
 
@@ -180,35 +185,48 @@ struct SampleImage {
   std::vector<uint32_t> id;
 };
 
-SampleImage rasterise(const SceneGeometry& scene, const std::vector<PoseF>& poses, const SampleGrid& g) {
-  SampleImage img;
+// Into `img` (its buffers are reused: fresh pages cost more than the fill).
+const SampleImage& rasterise(const SceneGeometry& scene, const std::vector<PoseF>& poses, const SampleGrid& g,
+                             SampleImage& img) {
   img.width = g.width;
   img.height = g.height;
   const size_t n = static_cast<size_t>(g.width) * g.height;
   img.depth.assign(n, std::numeric_limits<float>::infinity());
   img.id.assign(n, kNoTriangle);
+  // Set up every piece once, then fill bands of rows in parallel: each
+  // sample keeps the least (depth, triangle index), which does not depend
+  // on the order the pieces reach it, so the bands give the serial result.
+  std::vector<RasterTriangle> pieces;
+  pieces.reserve(scene.triangles.size());
   for (uint32_t t = 0; t < scene.triangles.size(); ++t) {
     const PoseF& P = poses[scene.triangle_mesh[t]];
-    Vec3 p[3], pieces[2][3];
+    Vec3 p[3], clipped[2][3];
     for (int k = 0; k < 3; ++k) p[k] = to_camera(P, scene.vertices[scene.triangles[t][k]]);
-    const int n_pieces = clip_near(p, pieces);
+    const int n_pieces = clip_near(p, clipped);
     for (int piece = 0; piece < n_pieces; ++piece) {
       RasterTriangle r;
-      if (!setup_piece(g, pieces[piece][0], pieces[piece][1], pieces[piece][2], t, r)) continue;
-      for (int y = r.y0; y <= r.y1; ++y)
+      if (setup_piece(g, clipped[piece][0], clipped[piece][1], clipped[piece][2], t, r)) pieces.push_back(r);
+    }
+  }
+  constexpr int kBandRows = 16;
+  cv::parallel_for_(cv::Range(0, (g.height + kBandRows - 1) / kBandRows), [&](const cv::Range& bands) {
+    const int band_y0 = bands.start * kBandRows, band_y1 = std::min(g.height, bands.end * kBandRows) - 1;
+    for (const RasterTriangle& r : pieces) {
+      const int y0 = std::max(r.y0, band_y0), y1 = std::min(r.y1, band_y1);
+      for (int y = y0; y <= y1; ++y)
         for (int x = r.x0; x <= r.x1; ++x) {
           int64_t e[3];
           edge_values(r, x << kSubpixelBits, y << kSubpixelBits, e);
           if (e[0] < 0 || e[1] < 0 || e[2] < 0) continue;
           const float z = depth_at(g, r, x, y);
           const size_t i = static_cast<size_t>(y) * g.width + x;
-          if (z < img.depth[i] || (z == img.depth[i] && t < img.id[i])) {
+          if (z < img.depth[i] || (z == img.depth[i] && r.id < img.id[i])) {
             img.depth[i] = z;
-            img.id[i] = t;
+            img.id[i] = r.id;
           }
         }
     }
-  }
+  });
   return img;
 }
 
@@ -244,10 +262,9 @@ class CpuBackend final : public Backend {
 
   RenderOutput render(const std::vector<PoseF>& poses, const std::vector<Material>& materials,
                       const Light& light, const cv::Mat& background_bgr) override {
-    const SampleImage centres = rasterise(scene_, poses, centres_);
+    const SampleImage& centres = rasterise(scene_, poses, centres_, scratch_);
     RenderOutput out = depth_and_labels(centres);
-    const SampleImage super = s_ > 1 ? rasterise(scene_, poses, samples_) : SampleImage{};
-    const SampleImage& img = s_ > 1 ? super : centres;  // the colour samples
+    const SampleImage& img = s_ > 1 ? rasterise(scene_, poses, samples_, super_) : centres;  // the colour samples
     std::vector<Eigen::Vector3f> normals(scene_.triangles.size());
     for (size_t t = 0; t < normals.size(); ++t) {
       const Vec3 n = rotate(poses[scene_.triangle_mesh[t]], scene_.normals[t]);
@@ -279,21 +296,29 @@ class CpuBackend final : public Backend {
   }
 
   RenderOutput render_depth_labels(const std::vector<PoseF>& poses) override {
-    return depth_and_labels(rasterise(scene_, poses, centres_));
+    return depth_and_labels(rasterise(scene_, poses, centres_, scratch_));
   }
 
  private:
-  RenderOutput depth_and_labels(const SampleImage& centres) const {
+  RenderOutput depth_and_labels(const SampleImage& centres) {
     RenderOutput out;
-    out.depth.create(height_, width_, CV_32F);
-    out.label.create(height_, width_, CV_32S);
-    for (int i = 0; i < height_; ++i)
+    // Last call's buffers when nobody holds them any more (fresh pages cost
+    // more than the copy); a caller that kept them keeps them.
+    for (cv::Mat* m : {&held_depth_, &held_label_})
+      if (m->u && m->u->refcount > 1) m->release();
+    held_depth_.create(height_, width_, CV_32F);
+    held_label_.create(height_, width_, CV_32S);
+    out.depth = held_depth_;
+    out.label = held_label_;
+    for (int i = 0; i < height_; ++i) {
+      const size_t row = static_cast<size_t>(i) * width_;
+      std::copy_n(&centres.depth[row], width_, out.depth.ptr<float>(i));
+      int32_t* label = out.label.ptr<int32_t>(i);
       for (int j = 0; j < width_; ++j) {
-        const size_t k = static_cast<size_t>(i) * width_ + j;
-        out.depth.at<float>(i, j) = centres.depth[k];
-        const uint32_t t = centres.id[k];
-        out.label.at<int32_t>(i, j) = t == kNoTriangle ? -1 : static_cast<int32_t>(scene_.triangle_mesh[t]);
+        const uint32_t t = centres.id[row + j];
+        label[j] = t == kNoTriangle ? -1 : static_cast<int32_t>(scene_.triangle_mesh[t]);
       }
+    }
     return out;
   }
 
@@ -301,6 +326,8 @@ class CpuBackend final : public Backend {
   SceneGeometry scene_;
   int s_, width_, height_;
   SampleGrid centres_, samples_;
+  SampleImage scratch_, super_;        // kept between calls
+  cv::Mat held_depth_, held_label_;
 };
 
 }  // namespace
