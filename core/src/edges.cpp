@@ -52,7 +52,8 @@ void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixel
     for (int x = 0; x < W; ++x) t[x] = e[x] != 0;
   }
   const int offsets[8] = {-PW - 1, -PW, -PW + 1, -1, 1, PW - 1, PW, PW + 1};
-  kept = cv::Mat::zeros(H, W, CV_8U);
+  kept.create(H, W, CV_8U);
+  kept.setTo(0);
   pixels = groups = dropped = 0;
   std::vector<int> stack, members;
   for (int y = 0; y < H; ++y) {
@@ -81,6 +82,25 @@ void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixel
       for (int q : members) kept.at<uint8_t>(q / PW - 1, q % PW - 1) = 255;
     }
   }
+}
+
+// A result buffer: the one handed out last time when its caller has let it
+// go (refilling is cheaper than fresh pages), else a new one.
+cv::Mat& reusable(cv::Mat& held, cv::Size size, int type) {
+  if (held.u && held.u->refcount > 1) held.release();
+  held.create(size, type);
+  return held;
+}
+
+// This thread's buffers between calls: the intermediates, and the results
+// last handed out (reused by reusable()).
+struct EdgeBuffers {
+  cv::Mat grey, colour, undistorted, smooth, dx3, dy3, dx, dy, canny;
+  cv::Mat out_grey, out_edges, out_distance, out_direction;
+};
+EdgeBuffers& buffers() {
+  thread_local EdgeBuffers b;
+  return b;
 }
 
 }  // namespace
@@ -152,12 +172,13 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
                   expected);
 
   EdgeResult r;
+  EdgeBuffers& buf = buffers();
   auto t0 = Clock::now();
   cv::Mat grey;
   if (image.channels() == 3)
-    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(image, buf.grey, cv::COLOR_BGR2GRAY), grey = buf.grey;
   else if (image.channels() == 4)
-    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+    cv::cvtColor(image, buf.grey, cv::COLOR_BGRA2GRAY), grey = buf.grey;
   else
     grey = image;
   // Blank test on the raw image: after undistortion the black border of the
@@ -175,35 +196,38 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   // Colour edges see a grey tube against a blue sky of the same brightness.
   cv::Mat colour;
   if (params_.colour && image.channels() >= 3) {
-    if (image.channels() == 4) cv::cvtColor(image, colour, cv::COLOR_BGRA2BGR);
+    if (image.channels() == 4) cv::cvtColor(image, buf.colour, cv::COLOR_BGRA2BGR), colour = buf.colour;
     else colour = image;
   }
+  r.grey = reusable(buf.out_grey, grey.size(), CV_8U);
   if (!map1_.empty()) {
     cv::remap(grey, r.grey, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     if (!colour.empty()) {
-      cv::Mat undistorted;
-      cv::remap(colour, undistorted, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-      colour = undistorted;
+      cv::remap(colour, buf.undistorted, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      colour = buf.undistorted;
     }
   } else {
-    r.grey = grey.clone();  // the caller's buffer may be reused for the next frame
+    grey.copyTo(r.grey);  // the caller's buffer may be reused for the next frame
   }
   r.undistort_ms = ms_since(t0);
 
   t0 = Clock::now();
   const cv::Mat& source = colour.empty() ? r.grey : colour;
+  // (The thread's buffers are only ever written by the calls that fill them,
+  // never made to refer to the caller's images.)
   cv::Mat smooth;
   if (params_.blur_sigma > 0) {
     // Kernel cut at 2 sigma (5 taps for sigma 1): against sensor noise that
     // is enough, and twice as fast as OpenCV's default 3-sigma kernel.
     const int k = 2 * static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1;
-    cv::GaussianBlur(source, smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(source, buf.smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
+    smooth = buf.smooth;
   } else {
     smooth = source;
   }
   // The gradient (also the edges' directions): the 3x3 Sobel of grey, or
   // of the strongest channel at each pixel.
-  cv::Mat dx, dy;
+  cv::Mat &dx = buf.dx, &dy = buf.dy;
   if (smooth.channels() == 1) {
     cv::Sobel(smooth, dx, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
     cv::Sobel(smooth, dy, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
@@ -211,7 +235,7 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     // Per pixel, the gradient of the channel where it is strongest (scaled
     // to grey levels: the channels' weights in a grey image sum to one, so a
     // channel's step counts like the same step in grey).
-    cv::Mat dx3, dy3;
+    cv::Mat &dx3 = buf.dx3, &dy3 = buf.dy3;
     cv::Sobel(smooth, dx3, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
     cv::Sobel(smooth, dy3, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
     dx.create(smooth.size(), CV_16SC1);
@@ -235,7 +259,7 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     });
   }
   // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
-  cv::Mat canny;
+  cv::Mat& canny = buf.canny;
   cv::Canny(dx, dy, canny, params_.canny_low, params_.canny_high, true);
   r.edges_ms = ms_since(t0);
 
@@ -243,6 +267,7 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   // pixel count is its length along the chain (junctions join chains into
   // one group, which is what we want: a contour with a branch is not clutter).
   t0 = Clock::now();
+  r.edges = reusable(buf.out_edges, canny.size(), CV_8U);
   group_edges(canny, params_.min_segment_px, r.edges, r.edge_pixels, r.segments, r.dropped_segments);
   r.group_ms = ms_since(t0);
 
@@ -250,6 +275,8 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   // directions are asked for.
   t0 = Clock::now();
   const float max_d = static_cast<float>(params_.max_distance_px);
+  r.distance = reusable(buf.out_distance, r.edges.size(), CV_32F);
+  if (params_.directions) r.direction = reusable(buf.out_direction, r.edges.size(), CV_32FC2);
   if (params_.directions)
     detail::edge_distance_transform(r.edges, max_d, &edge_tangents(r.edges, dx, dy), r.distance, &r.direction);
   else

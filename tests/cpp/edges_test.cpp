@@ -58,6 +58,40 @@ TEST(EdgeExtractor, KeepsLongEdgesDropsSpecksAndMeasuresDistance) {
   EXPECT_GT(all.edge_pixels, r.edge_pixels);
 }
 
+// Results reuse the thread's buffers once their caller lets them go: a
+// result that is kept must not change under the next frame's, and a grey
+// input must not be written to.
+TEST(EdgeExtractor, AKeptResultIsNotOverwritten) {
+  EdgeParams p;
+  p.directions = true;
+  EdgeExtractor ex(test::test_camera(), p);
+  const cv::Mat a = scene();
+  cv::Mat b(a.size(), a.type(), cv::Scalar::all(0));  // a different frame: the scene moved 37 px right
+  a(cv::Rect(0, 0, a.cols - 37, a.rows)).copyTo(b(cv::Rect(37, 0, a.cols - 37, a.rows)));
+  const EdgeResult kept = ex.process(a);
+  const cv::Mat distance = kept.distance.clone(), direction = kept.direction.clone(), edges = kept.edges.clone(),
+                grey = kept.grey.clone();
+  for (int i = 0; i < 2; ++i) {
+    const EdgeResult other = ex.process(b);
+    ASSERT_GT(cv::countNonZero(other.edges != edges), 0) << "the moved frame should differ";
+  }
+  EXPECT_EQ(cv::countNonZero(kept.distance != distance), 0);
+  EXPECT_EQ(cv::countNonZero(kept.edges != edges), 0);
+  EXPECT_EQ(cv::countNonZero(kept.grey != grey), 0);
+  EXPECT_EQ(cv::countNonZero(kept.direction.reshape(1) != direction.reshape(1)), 0);
+  // A dropped result's buffers come back, with the new frame's content.
+  { const EdgeResult dropped = ex.process(b); }
+  const EdgeResult again = ex.process(a);
+  EXPECT_EQ(cv::countNonZero(again.distance != distance), 0);
+  // Grey input: processed, left as it was.
+  cv::Mat g;
+  cv::cvtColor(a, g, cv::COLOR_BGR2GRAY);
+  const cv::Mat g0 = g.clone();
+  ex.process(g);
+  ex.process(b);
+  EXPECT_EQ(cv::countNonZero(g != g0), 0);
+}
+
 TEST(EdgeExtractor, DistanceIsExactEuclidean) {
   // One vertical edge: the distance at (x, y) is |x - x_edge| within the precise mask's accuracy.
   cv::Mat im(480, 640, CV_8U, cv::Scalar(30));
