@@ -553,6 +553,21 @@ def _track_and_evaluate(path: str, cfg: str) -> tuple[dict, dict]:
     return r, evaluate_poses(r["sequence"], r["poses"], r["states"])["overall"]
 
 
+def _configs(config: str | None, baseline: str | None) -> tuple[str, str | None]:
+    """A configuration and an optional baseline ('defaults' or a file) as JSON text, checked."""
+    cfg = json.dumps(_config_dict(config))
+    return cfg, None if baseline is None else json.dumps(_config_dict(None if baseline == "defaults" else baseline))
+
+
+def _add_row(row: dict, path: str, base_cfg: str | None, rows: list, progress) -> None:
+    """Appends a finished row, with the baseline's success on the same sequence when there is one."""
+    if base_cfg is not None:
+        row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
+    rows.append(row)
+    if progress:
+        progress(row)
+
+
 def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, config: str | None = None,
                    cache: str | None = None, width: int = 640, height: int = 480, progress=None,
                    baseline: str | None = None) -> dict:
@@ -574,8 +589,7 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
     from . import synth
     if sequences < 1 or frames < 2:
         raise ValueError(f"bench accuracy: need at least 1 sequence of at least 2 frames, got {sequences} x {frames}")
-    cfg = json.dumps(_config_dict(config))
-    base_cfg = None if baseline is None else json.dumps(_config_dict(None if baseline == "defaults" else baseline))
+    cfg, base_cfg = _configs(config, baseline)
     root = cache or tempfile.mkdtemp(prefix="linktrack-bench-accuracy-")
     rows = []
     try:
@@ -588,11 +602,7 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
             row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
                        out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
                        step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
-            if base_cfg is not None:
-                row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
-            rows.append(row)
-            if progress:
-                progress(row)
+            _add_row(row, path, base_cfg, rows, progress)
     finally:
         if cache is None:
             shutil.rmtree(root, ignore_errors=True)

@@ -79,25 +79,20 @@ def bench_spread(sequence: str, runs: int = 8, config: str | None = None, baseli
     paired difference). progress: called with each run's row. Returns rows (factor, success, t_median_mm,
     baseline_success), mean, std, min, max of success, and with a baseline paired (mean, std, better, worse).
     """
-    from .bench import _config_dict, _track_and_evaluate
+    from .bench import _add_row, _configs, _track_and_evaluate
     if runs < 1:
         raise ValueError(f"bench spread: runs must be at least 1, got {runs}")
     if not os.path.isfile(os.path.join(sequence, "sequence.json")):
         raise FileNotFoundError(f"{sequence}: no sequence.json")
-    cfg = json.dumps(_config_dict(config))
-    base_cfg = None if baseline is None else json.dumps(_config_dict(None if baseline == "defaults" else baseline))
+    cfg, base_cfg = _configs(config, baseline)
     rows = []
     tmp = tempfile.mkdtemp(prefix="linktrack-spread-")
     try:
         for k, factor in enumerate(perturbation_factors(runs)):
             path = sequence if factor == 1.0 else perturbed_copy(sequence, factor, os.path.join(tmp, f"copy{k}"))
             o = _track_and_evaluate(path, cfg)[1]
-            row = {"factor": factor, "success": o["success"], "t_median_mm": o["t_median_mm"]}
-            if base_cfg is not None:
-                row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
-            rows.append(row)
-            if progress:
-                progress(row)
+            _add_row({"factor": factor, "success": o["success"], "t_median_mm": o["t_median_mm"]}, path, base_cfg,
+                     rows, progress)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     s = np.array([r["success"] for r in rows], float)
