@@ -41,6 +41,21 @@ void swing(const Arm& arm, int l, const Eigen::Matrix3d& R_world_link, std::vect
   poses = close_chain(arm, poses);
 }
 
+// Twice the 90th percentile of the vertices' distances from the link's axis:
+// the tube, not the rare part that sticks out.
+double tube_width(const Link& link) {
+  const Eigen::Vector3d a = link.proximal, u = (link.distal - link.proximal).normalized();
+  std::vector<double> r;
+  for (const Eigen::Vector3f& v : link.mesh->vertices()) {
+    const Eigen::Vector3d d = v.cast<double>() - a;
+    r.push_back((d - d.dot(u) * u).norm());
+  }
+  if (r.empty() || !u.allFinite()) return 0.0;
+  const size_t k = std::min(r.size() - 1, static_cast<size_t>(0.9 * r.size()));
+  std::nth_element(r.begin(), r.begin() + k, r.end());
+  return 2.0 * r[k];
+}
+
 }  // namespace
 
 ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges,
@@ -60,6 +75,7 @@ Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& conf
   previous_ = poses_;
   untracked_s_.assign(arm.num_links(), 0.0);
   confirmed_.assign(arm.num_links(), true);
+  for (const Link& link : arm.links()) width_m_.push_back(tube_width(link));
 }
 
 Tracker::~Tracker() = default;
@@ -320,7 +336,10 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
         const ChamferScore sc = chamfer(tmpl, edges, false);
         tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px &&
                      sc.inliers >= config_.min_inlier_ratio * sc.count && sc.inliers >= config_.engine.min_inliers;
-        if (tracked[l] && config_.min_oriented_ratio > 0) {
+        const Link& link = arm_.links()[l];
+        const double z = (T_cam_world * start[l] * (0.5 * (link.proximal + link.distal))).z();
+        const double width_px = z > 0 ? width_m_[l] * engine_.camera().fx() / z : 0.0;
+        if (tracked[l] && config_.min_oriented_ratio > 0 && width_px >= config_.oriented_min_width_px) {
           const ChamferScore o = chamfer(tmpl, edges, true);
           tracked[l] = o.inliers >= config_.min_oriented_ratio * o.count;
         }

@@ -150,6 +150,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("max_score_px", c.max_score_px)
       .add("min_in_image", c.min_in_image)
       .add("min_oriented_ratio", c.min_oriented_ratio)
+      .add("oriented_min_width_px", c.oriented_min_width_px)
       .add("switch_margin_px", c.switch_margin_px)
       .add("occlusion", c.occlusion)
       .add("alignment", c.alignment)
@@ -189,6 +190,7 @@ void validate(const TrackerConfig& c, const std::string& where) {
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
   if (!(c.min_oriented_ratio >= 0 && c.min_oriented_ratio <= 1))
     throw FormatError(where + ".min_oriented_ratio: must be in [0, 1]");
+  if (!(c.oriented_min_width_px >= 0)) throw FormatError(where + ".oriented_min_width_px: must be >= 0");
   if (c.engine.occlusion_downsample < 1 || c.engine.occlusion_downsample > 8)
     throw FormatError(where + ".engine.occlusion_downsample: must be 1 to 8 (1: the camera's resolution)");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))

@@ -32,6 +32,8 @@ TrackerConfig changed_config() {
   c.motion_model = "constant";
   c.velocity_damping = 0.3;
   c.max_score_px = 3.25;
+  c.min_oriented_ratio = 0.3;
+  c.oriented_min_width_px = 12.5;
   c.alignment = "links";
   c.start_from_grid = true;
   c.reacquire = false;
@@ -122,6 +124,8 @@ TEST(TrackerConfig, BadValuesAndFilesAreErrors) {
                    "c.reacquire_confirm_in_image");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_check_every": -1})", "c"), FormatError,
                    "c.reacquire_check_every");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"oriented_min_width_px": -1})", "c"), FormatError,
+                   "c.oriented_min_width_px");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"engine": {"occlusion_downsample": 0}})", "c"), FormatError,
                    "c.engine.occlusion_downsample");
   EXPECT_THROW_MSG(TrackerConfig::from_json("{\"grid\": ", "c"), FormatError, "c: not valid JSON");

@@ -315,6 +315,20 @@ def test_arm_vanishes_and_comes_back(plain_pair):
     assert drift < 1e-12, drift
 
 
+def test_oriented_state_test_skips_thin_tubes(plain_pair):
+    """At 320x240 the tubes are 12-18 px wide and a true pose fails the oriented test (min_oriented_ratio);
+    below oriented_min_width_px it is not applied. Measured after the arm came back: the arm's median
+    9.9 mm with the width test (the same as with the oriented test off), 51.4 mm when it applies to every
+    width."""
+    medians = {}
+    for width in (20.0, 0.0):
+        run = _vanish_run(plain_pair, {"lost_after_s": 0.2, "oriented_min_width_px": width})
+        medians[width] = float(np.median(np.array(run["errors"])[GAP[1] + 3:]))
+    print("the arm's median error after the gap (mm):", {k: round(v, 1) for k, v in medians.items()})
+    assert medians[20.0] < RECOVERED_MEDIAN_MM, medians
+    assert medians[0.0] > 2 * medians[20.0], medians
+
+
 @pytest.mark.xfail(strict=True, reason=(
     "tracker bug: the arm comes back 70-330 mm from where it vanished; on the first frame back the ordinary "
     "grid around the stale prediction already passes max_score_px / min_inlier_ratio, so the recovery "

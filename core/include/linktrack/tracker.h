@@ -107,16 +107,18 @@ struct TrackerConfig {
   // ... and, at its fitted pose, at least this fraction of its samples
   // inliers of the oriented score (engine.orientation_deg, the edges'
   // directions): over texture nearly every sample is near some edge, few near
-  // one running along its contour. Off (0) by default. At 640x480, 0.45
-  // (at engine.orientation_deg 30) raised the in-view success of 16
-  // generated sequences (`linktrack bench accuracy`) by 7.3 +- 4.0 points
-  // (paired, better on 12), and of 21 others by 4-7; but true poses keep
-  // only 0.40-0.46 of their samples in the worst frames (creases with no edge
-  // of their own), and at 320x240 it dropped correct links, whose filled
-  // poses then did worse: after the arm vanished and came back the base
-  // links ended 67 mm off instead of 18. At 45 degrees, 0.5 is safe there
-  // but gains 1.7 +- 1.9 points.
-  double min_oriented_ratio = 0.0;
+  // one running along its contour, so a link left on texture stops being
+  // tracked and re-acquisition searches it again. The test applies to a link
+  // whose tube is at least oriented_min_width_px wide in the image (its
+  // width: twice the 90th percentile of its vertices' distances from its
+  // axis, over the depth of its axis' midpoint): thinner, the edges'
+  // directions are too rough and true poses fail it (at 320x240, tubes of
+  // 12-18 px, it dropped correct links and a returning arm ended 67 mm off).
+  // 0.55 with the width test: +3.0 points on the sample's spread (bench
+  // spread, 88.0 % against 85.0), +0.4 +- 4.3 and +3.4 +- 3.6 on two sets of
+  // 16 generated sequences (tubes 18-43 px). 0 turns it off.
+  double min_oriented_ratio = 0.5;
+  double oriented_min_width_px = 20.0;
   // The grid's best replaces the prediction only when it scores better by
   // this much (px): on a flat score the prediction is the better guess.
   double switch_margin_px = 0.05;
@@ -241,6 +243,7 @@ class Tracker {
   // search over the whole joint confirms it (a link matched about its
   // filled pose, half out of the image, is not yet confirmed).
   std::vector<bool> confirmed_;
+  std::vector<double> width_m_;  // per link: the tube's width (see oriented_min_width_px)
   int frame_ = 0;
   uint64_t images_id_ = 0;  // names each step's images for the engine (uploaded once a frame)
   bool have_previous_ = false;
