@@ -321,12 +321,12 @@ def test_oriented_state_test_skips_thin_tubes(plain_pair):
     9.9 mm with the width test (the same as with the oriented test off), 51.4 mm when it applies to every
     width."""
     medians = {}
-    for width in (20.0, 0.0):
-        run = _vanish_run(plain_pair, {"lost_after_s": 0.2, "oriented_min_width_px": width})
-        medians[width] = float(np.median(np.array(run["errors"])[GAP[1] + 3:]))
-    print("the arm's median error after the gap (mm):", {k: round(v, 1) for k, v in medians.items()})
-    assert medians[20.0] < RECOVERED_MEDIAN_MM, medians
-    assert medians[0.0] > 2 * medians[20.0], medians
+    for width in (None, 0.0):  # the default, then every width
+        cfg = {"lost_after_s": 0.2} if width is None else {"lost_after_s": 0.2, "oriented_min_width_px": width}
+        medians[width] = float(np.median(np.array(_vanish_run(plain_pair, cfg)["errors"])[GAP[1] + 3:]))
+    print("the arm's median error after the gap (mm):", medians)
+    assert medians[None] < RECOVERED_MEDIAN_MM, medians
+    assert medians[0.0] > 2 * medians[None], medians
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -114,11 +114,13 @@ struct TrackerConfig {
   // axis, over the depth of its axis' midpoint): thinner, the edges'
   // directions are too rough and true poses fail it (at 320x240, tubes of
   // 12-18 px, it dropped correct links and a returning arm ended 67 mm off).
-  // 0.55 with the width test: +3.0 points on the sample's spread (bench
-  // spread, 88.0 % against 85.0), +0.4 +- 4.3 and +3.4 +- 3.6 on two sets of
-  // 16 generated sequences (tubes 18-43 px). 0 turns it off.
+  // 0.5 with the width test at 25 px: +8.2 +- 2.6 and +4.2 +- 2.0 points on
+  // two sets of 16 generated sequences (tubes 18-43 px), the sample's spread
+  // (bench spread) 88.2 % against 85.0; on the demo sequence -1.0 (at 20 px:
+  // the same on the sets, -3.4 on the demo). 0.55 dropped a correct link in
+  // a tenth of the frames of the loop test. 0 turns it off.
   double min_oriented_ratio = 0.5;
-  double oriented_min_width_px = 20.0;
+  double oriented_min_width_px = 25.0;
   // The grid's best replaces the prediction only when it scores better by
   // this much (px): on a flat score the prediction is the better guess.
   double switch_margin_px = 0.05;
