@@ -20,8 +20,8 @@ TemplateEngine::TemplateEngine(const Arm& arm, const Camera& camera, const Engin
   if (!(params.contour.spacing_px > 0)) throw FormatError("engine: spacing_px must be positive");
   if (!(params.inlier_px > 0)) throw FormatError("engine: inlier_px (L) must be positive");
   if (params.min_inliers < 0) throw FormatError("engine: min_inliers (M) must be >= 0");
-  if (params.occlusion_downsample < 1 || params.occlusion_downsample > 8)
-    throw FormatError("engine: occlusion_downsample must be 1 to 8");
+  if (params.occlusion_downsample < 1 || params.occlusion_downsample > kMaxOcclusionDownsample)
+    throw FormatError("engine: occlusion_downsample must be 1 to " + std::to_string(kMaxOcclusionDownsample));
   auto tables = std::make_shared<std::vector<ContourTable>>();
   for (const Link& l : arm.links()) {
     meshes_.push_back(l.mesh);

@@ -336,10 +336,11 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
         const ChamferScore sc = chamfer(tmpl, edges, false);
         tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px &&
                      sc.inliers >= config_.min_inlier_ratio * sc.count && sc.inliers >= config_.engine.min_inliers;
+        if (!tracked[l] || !(config_.min_oriented_ratio > 0)) continue;
         const Link& link = arm_.links()[l];
         const double z = (T_cam_world * start[l] * (0.5 * (link.proximal + link.distal))).z();
         const double width_px = z > 0 ? width_m_[l] * engine_.camera().fx() / z : 0.0;
-        if (tracked[l] && config_.min_oriented_ratio > 0 && width_px >= config_.oriented_min_width_px) {
+        if (width_px >= config_.oriented_min_width_px) {
           const ChamferScore o = chamfer(tmpl, edges, true);
           tracked[l] = o.inliers >= config_.min_oriented_ratio * o.count;
         }

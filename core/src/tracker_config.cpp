@@ -191,8 +191,9 @@ void validate(const TrackerConfig& c, const std::string& where) {
   if (!(c.min_oriented_ratio >= 0 && c.min_oriented_ratio <= 1))
     throw FormatError(where + ".min_oriented_ratio: must be in [0, 1]");
   if (!(c.oriented_min_width_px >= 0)) throw FormatError(where + ".oriented_min_width_px: must be >= 0");
-  if (c.engine.occlusion_downsample < 1 || c.engine.occlusion_downsample > 8)
-    throw FormatError(where + ".engine.occlusion_downsample: must be 1 to 8 (1: the camera's resolution)");
+  if (c.engine.occlusion_downsample < 1 || c.engine.occlusion_downsample > kMaxOcclusionDownsample)
+    throw FormatError(where + ".engine.occlusion_downsample: must be 1 to " + std::to_string(kMaxOcclusionDownsample) +
+                      " (1: the camera's resolution)");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
     throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }

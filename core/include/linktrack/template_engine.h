@@ -30,6 +30,8 @@
 
 namespace linktrack {
 
+inline constexpr int kMaxOcclusionDownsample = 8;
+
 struct EngineParams {
   ContourParams contour;
   double inlier_px = 8.0;  // L: samples farther than this from an edge are outliers
@@ -43,7 +45,7 @@ struct EngineParams {
   // saves about 1 ms a frame on the sample with lavapipe; it is not the
   // default because it flipped a re-acquisition test case (a link swung
   // 30 degrees stayed off) while the 16 generated sequences moved by +1.3 ± 2.8 points.
-  int occlusion_downsample = 1;
+  int occlusion_downsample = 1;  // 1 to kMaxOcclusionDownsample
   // Oriented matching (beyond the patent): with an edge-direction image, a
   // sample is an inlier only when its contour runs within this angle of the
   // nearest edge's tangent (along_edge() in contours.h). Over texture most

@@ -183,17 +183,16 @@ class VulkanBackend : public ScoringBackend {
     planes_.copy_from_cpu(planes);
     // The images once per frame: a call naming the images of the last one
     // (the tracker's grid and its re-acquisition) copies only what is new.
-    // A buffer that has to grow is new memory, so it is copied again.
+    // (Their size is the camera's, checked by the engine: a held buffer fits.)
     if (in.images_id == 0 || in.images_id != images_id_) held_ = {};
     images_id_ = in.images_id;
-    auto grows = [](const vk::Buffer& b, size_t bytes) { return !b.valid() || b.size() < bytes; };
-    if (!held_.distance || grows(distance_, image_bytes)) {
+    if (!held_.distance) {
       reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
       distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
       held_.distance = true;
     }
     const bool occ = in.occlusion != nullptr;
-    if (occ && (!held_.occlusion || grows(occ_depth_, image_bytes))) {
+    if (occ && !held_.occlusion) {
       reserve_view(occ_depth_, occ_depth_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
       reserve_view(occ_label_, occ_label_view_, image_bytes, VK_FORMAT_R32_SINT);
       occ_depth_.copy_from_cpu(in.occlusion->depth.ptr<float>(), image_bytes);
@@ -201,7 +200,7 @@ class VulkanBackend : public ScoringBackend {
       held_.occlusion = true;
     }
     const bool orient = in.direction != nullptr;
-    if (orient && (!held_.direction || grows(direction_, 2 * image_bytes))) {
+    if (orient && !held_.direction) {
       reserve_view(direction_, direction_view_, 2 * image_bytes, VK_FORMAT_R32G32_SFLOAT);
       direction_.copy_from_cpu(in.direction->ptr<float>(), 2 * image_bytes);
       held_.direction = true;
