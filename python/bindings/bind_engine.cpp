@@ -1,5 +1,6 @@
 // The template engine and the viewpoint grid for Python.
 #include "common.h"
+#include "linktrack/chain_align.h"
 #include "linktrack/template_engine.h"
 #include "linktrack/viewpoints.h"
 
@@ -34,15 +35,28 @@ std::vector<std::vector<Pose>> hypotheses_from_numpy(const py::handle& obj, int 
   return out;
 }
 
-cv::Mat distance_from_numpy(const py::handle& obj, const Camera& cam) {
+cv::Mat distance_from_numpy(const py::handle& obj, const Camera& cam, const std::string& what) {
   auto a = py::array_t<float, py::array::c_style>::ensure(obj);
   py::array arr = py::reinterpret_borrow<py::array>(obj);
   if (!a || py::dtype::of<float>().not_equal(arr.dtype()))
-    throw FormatError("TemplateEngine.score: distance_image: expected a float32 array");
+    throw FormatError(what + ": distance_image: expected a float32 array");
   if (a.ndim() != 2 || a.shape(0) != cam.height() || a.shape(1) != cam.width())
-    throw FormatError("TemplateEngine.score: distance_image: expected shape (" + std::to_string(cam.height()) +
+    throw FormatError(what + ": distance_image: expected shape (" + std::to_string(cam.height()) +
                       ", " + std::to_string(cam.width()) + "), got " + shape_of(a));
   return cv::Mat(cam.height(), cam.width(), CV_32F, const_cast<float*>(a.data())).clone();
+}
+
+OcclusionImage occlusion_from_numpy(const py::object& depth, const py::object& label, const cv::Mat& dist,
+                                    const std::string& what) {
+  auto d = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(depth);
+  auto l = py::array_t<int32_t, py::array::c_style | py::array::forcecast>::ensure(label);
+  if (!d || !l || d.ndim() != 2 || l.ndim() != 2 || d.shape(0) != dist.rows || d.shape(1) != dist.cols ||
+      l.shape(0) != dist.rows || l.shape(1) != dist.cols)
+    throw FormatError(what + ": occlusion_depth and occlusion_label must both be (H, W)");
+  OcclusionImage occ;
+  occ.depth = cv::Mat(dist.rows, dist.cols, CV_32F, const_cast<float*>(d.data())).clone();
+  occ.label = cv::Mat(dist.rows, dist.cols, CV_32S, const_cast<int32_t*>(l.data())).clone();
+  return occ;
 }
 
 py::dict result_to_dict(const ScoreResult& r) {
@@ -139,19 +153,11 @@ void bind_engine(py::module_& m) {
       .def_property_readonly("num_links", &TemplateEngine::num_links)
       .def("score", [](TemplateEngine& e, py::object distance_image, py::object hypotheses,
                        py::object occ_depth, py::object occ_label, py::object direction) {
-        cv::Mat dist = distance_from_numpy(distance_image, e.camera());
+        cv::Mat dist = distance_from_numpy(distance_image, e.camera(), "TemplateEngine.score");
         auto hyps = hypotheses_from_numpy(hypotheses, e.num_links(), "TemplateEngine.score");
         OcclusionImage occ;
         const bool use_occ = !occ_depth.is_none() || !occ_label.is_none();
-        if (use_occ) {
-          auto d = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(occ_depth);
-          auto l = py::array_t<int32_t, py::array::c_style | py::array::forcecast>::ensure(occ_label);
-          if (!d || !l || d.ndim() != 2 || l.ndim() != 2 || d.shape(0) != dist.rows || d.shape(1) != dist.cols ||
-              l.shape(0) != dist.rows || l.shape(1) != dist.cols)
-            throw FormatError("TemplateEngine.score: occlusion_depth and occlusion_label must both be (H, W)");
-          occ.depth = cv::Mat(dist.rows, dist.cols, CV_32F, const_cast<float*>(d.data())).clone();
-          occ.label = cv::Mat(dist.rows, dist.cols, CV_32S, const_cast<int32_t*>(l.data())).clone();
-        }
+        if (use_occ) occ = occlusion_from_numpy(occ_depth, occ_label, dist, "TemplateEngine.score");
         cv::Mat dir;
         if (!direction.is_none()) {
           auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(direction);
@@ -191,6 +197,53 @@ void bind_engine(py::module_& m) {
       .def("template", [](const TemplateEngine& e, int link, py::object T) {
         return samples_to_dict(e.make_template(link, pose_from_numpy(T, "TemplateEngine.template: T_cam_link")));
       }, py::arg("link"), py::arg("T_cam_link"));
+
+  m.def("align_chain", [](const TemplateEngine& e, const Arm& arm, py::object T_world_cam, py::object distance,
+                          py::object poses, py::object occ_depth, py::object occ_label, int iterations,
+                          int recontour_every, double inlier_px, double prior_px, double roll_prior_scale,
+                          int max_points, double min_in_image, double max_step_deg, double orientation_power,
+                          double occlusion_margin_m) {
+    if (arm.num_links() != e.num_links())
+      throw FormatError("align_chain: the arm has " + std::to_string(arm.num_links()) + " links, the engine " +
+                        std::to_string(e.num_links()));
+    const Pose T_wc = pose_from_numpy(T_world_cam, "align_chain: T_world_cam");
+    std::vector<Pose> T = poses_from_numpy(poses, "align_chain: poses");
+    if (static_cast<int>(T.size()) != arm.num_links())
+      throw FormatError("align_chain: poses: expected (" + std::to_string(arm.num_links()) + ", 4, 4)");
+    cv::Mat dist = distance_from_numpy(distance, e.camera(), "align_chain");
+    OcclusionImage occ;
+    const bool use_occ = !occ_depth.is_none() || !occ_label.is_none();
+    if (use_occ) occ = occlusion_from_numpy(occ_depth, occ_label, dist, "align_chain");
+    ChainAlignParams p;
+    p.iterations = iterations, p.recontour_every = recontour_every, p.inlier_px = inlier_px, p.prior_px = prior_px;
+    p.roll_prior_scale = roll_prior_scale, p.max_points = max_points, p.min_in_image = min_in_image;
+    p.max_step_deg = max_step_deg, p.orientation_power = orientation_power;
+    ChainAlignResult r;
+    {
+      py::gil_scoped_release release;
+      r = align_chain(e, arm, T_wc, dist, T, p, use_occ ? &occ : nullptr, occlusion_margin_m);
+    }
+    py::dict d;
+    d["poses"] = poses_to_numpy(T);
+    d["iterations"] = r.iterations;
+    d["cost_before"] = r.cost_before;
+    d["cost_after"] = r.cost_after;
+    d["used"] = r.used;
+    d["link_scores"] = r.link_scores;
+    d["image_score"] = r.image_score;
+    return d;
+  }, py::arg("engine"), py::arg("arm"), py::arg("T_world_cam"), py::arg("distance_image"), py::arg("poses"),
+     py::arg("occlusion_depth") = py::none(), py::arg("occlusion_label") = py::none(),
+     py::arg("iterations") = ChainAlignParams{}.iterations, py::arg("recontour_every") = ChainAlignParams{}.recontour_every,
+     py::arg("inlier_px") = ChainAlignParams{}.inlier_px, py::arg("prior_px") = ChainAlignParams{}.prior_px,
+     py::arg("roll_prior_scale") = ChainAlignParams{}.roll_prior_scale,
+     py::arg("max_points") = ChainAlignParams{}.max_points, py::arg("min_in_image") = ChainAlignParams{}.min_in_image,
+     py::arg("max_step_deg") = ChainAlignParams{}.max_step_deg,
+     py::arg("orientation_power") = ChainAlignParams{}.orientation_power, py::arg("occlusion_margin_m") = 0.004,
+     "The chain fit (between steps 12 and 13): every link's rotation about its proximal joint fitted to the "
+     "distance image together. poses: (n, 4, 4) T_world_link, the start. Returns dict: poses (the fit), "
+     "iterations, cost_before, cost_after, used (links that pulled), link_scores (mean truncated distance, px), "
+     "image_score.");
 }
 
 }  // namespace linktrack::py_bind

@@ -461,6 +461,43 @@ def test_default_config_is_valid_json_and_round_trips():
     assert partial["lost_after_s"] == 2.0 and partial["grid"] == cfg["grid"]
 
 
+def test_align_chain_brings_a_swung_link_back(loop_seq):
+    """The chain fit on its own, from Python: link 2 and what hangs from it swung 4 degrees off the
+    ground truth come back to within a few millimetres, the links above stay, and bad shapes are
+    errors naming the function."""
+    seq = linktrack.Sequence.open(loop_seq)
+    arm, names = seq.arm, seq.arm.link_names
+    T_wc = seq.camera_poses[0]
+    truth = np.stack([seq.ground_truth[n][0] for n in names])
+    distance = linktrack.EdgeExtractor(seq.camera).process(seq.image(0))["distance"]
+    engine = linktrack.TemplateEngine(arm, seq.camera, device="cpu")
+    a = np.radians(4.0)
+    R = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])  # the arm hangs along z
+    start = truth.copy()
+    joint = truth[2][:3, :3] @ np.asarray(arm.links[2].proximal) + truth[2][:3, 3]
+    for k in range(2, len(names)):
+        start[k][:3, :3] = R @ truth[k][:3, :3]
+        start[k][:3, 3] = R @ (truth[k][:3, 3] - joint) + joint
+
+    def tip_errors_mm(poses):
+        return [1000 * np.linalg.norm(poses[k][:3, :3] @ np.asarray(arm.links[k].distal) + poses[k][:3, 3]
+                                      - truth[k][:3, :3] @ np.asarray(arm.links[k].distal) - truth[k][:3, 3])
+                for k in range(4)]
+
+    before = tip_errors_mm(start)
+    r = linktrack.align_chain(engine, arm, T_wc, distance, start)
+    after = tip_errors_mm(r["poses"])
+    floor = tip_errors_mm(linktrack.align_chain(engine, arm, T_wc, distance, truth)["poses"])  # from the truth
+    assert before[2] > 5 and before[3] > 10
+    assert after[2] < 0.6 * before[2] and after[3] < 0.4 * before[3], (before, after)
+    assert max(abs(x - y) for x, y in zip(after, floor)) < 2.5, (after, floor)
+    assert r["iterations"] >= 1 and len(r["link_scores"]) == len(names) and r["used"][2]
+    with pytest.raises(linktrack.Error, match="align_chain: poses"):
+        linktrack.align_chain(engine, arm, T_wc, distance, start[:, :3])
+    with pytest.raises(linktrack.Error, match="align_chain: distance_image"):
+        linktrack.align_chain(engine, arm, T_wc, distance[:10], start)
+
+
 def test_reset_checks_the_poses(small_seq):
     seq = linktrack.Sequence.open(small_seq)
     names = seq.arm.link_names
