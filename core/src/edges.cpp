@@ -157,7 +157,7 @@ EdgeResult EdgeExtractor::failed(std::string problem) const {
   return r;
 }
 
-EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
+EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   const auto t_start = Clock::now();
   const std::string expected = std::to_string(camera_.width()) + "x" + std::to_string(camera_.height());
   if (image.empty()) return failed("empty image");
@@ -199,31 +199,46 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
     if (image.channels() == 4) cv::cvtColor(image, buf.colour, cv::COLOR_BGRA2BGR), colour = buf.colour;
     else colour = image;
   }
+  const cv::Rect whole(0, 0, image.cols, image.rows);
+  roi = roi.empty() ? whole : (roi & whole);
+  const bool part = roi != whole;
+  // A part is blurred from a buffer of its own with the kernel's reach
+  // around it: OpenCV's 8-bit blur rounds differently on a view at an odd
+  // offset, and a grey level moves Canny's decisions (2 % of the sample's
+  // edge pixels). From its own buffer the part is the whole image's, bit for bit.
+  const int pad = params_.blur_sigma > 0 ? static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1 : 0;
+  const cv::Rect wide = part ? cv::Rect(roi.x - pad, roi.y - pad, roi.width + 2 * pad, roi.height + 2 * pad) & whole : whole;
+  const cv::Rect inner(roi.x - wide.x, roi.y - wide.y, roi.width, roi.height);  // the roi within `wide`
   r.grey = reusable(buf.out_grey, grey.size(), CV_8U);
   if (!map1_.empty()) {
     cv::remap(grey, r.grey, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     if (!colour.empty()) {
-      cv::remap(colour, buf.undistorted, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      // Only the part the edges need (the maps give each output pixel's source).
+      cv::remap(colour, buf.undistorted, map1_(wide), map2_(wide), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
       colour = buf.undistorted;
     }
   } else {
     grey.copyTo(r.grey);  // the caller's buffer may be reused for the next frame
+    if (!colour.empty() && part) colour(wide).copyTo(buf.undistorted), colour = buf.undistorted;
   }
   r.undistort_ms = ms_since(t0);
 
   t0 = Clock::now();
-  const cv::Mat& source = colour.empty() ? r.grey : colour;
+  // The wide part (or the whole image), in a buffer of its own.
+  cv::Mat source = colour;
+  if (source.empty() && part) r.grey(wide).copyTo(buf.undistorted), source = buf.undistorted;
+  else if (source.empty()) source = r.grey;
   // (The thread's buffers are only ever written by the calls that fill them,
   // never made to refer to the caller's images.)
-  cv::Mat smooth;
+  cv::Mat smooth;  // from here on, images are the roi's size
   if (params_.blur_sigma > 0) {
     // Kernel cut at 2 sigma (5 taps for sigma 1): against sensor noise that
     // is enough, and twice as fast as OpenCV's default 3-sigma kernel.
     const int k = 2 * static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1;
     cv::GaussianBlur(source, buf.smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
-    smooth = buf.smooth;
+    smooth = buf.smooth(inner);
   } else {
-    smooth = source;
+    smooth = source(inner);
   }
   // The gradient (also the edges' directions): the 3x3 Sobel of grey, or
   // of the strongest channel at each pixel.
@@ -267,20 +282,27 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image) const {
   // pixel count is its length along the chain (junctions join chains into
   // one group, which is what we want: a contour with a branch is not clutter).
   t0 = Clock::now();
-  r.edges = reusable(buf.out_edges, canny.size(), CV_8U);
-  group_edges(canny, params_.min_segment_px, r.edges, r.edge_pixels, r.segments, r.dropped_segments);
+  r.edges = reusable(buf.out_edges, whole.size(), CV_8U);
+  if (part) r.edges.setTo(0);
+  cv::Mat edges_in = r.edges(roi);
+  group_edges(canny, params_.min_segment_px, edges_in, r.edge_pixels, r.segments, r.dropped_segments);
   r.group_ms = ms_since(t0);
 
   // Exact Euclidean distance; with each pixel's nearest edge tangent when the
   // directions are asked for.
   t0 = Clock::now();
   const float max_d = static_cast<float>(params_.max_distance_px);
-  r.distance = reusable(buf.out_distance, r.edges.size(), CV_32F);
-  if (params_.directions) r.direction = reusable(buf.out_direction, r.edges.size(), CV_32FC2);
-  if (params_.directions)
-    detail::edge_distance_transform(r.edges, max_d, &edge_tangents(r.edges, dx, dy), r.distance, &r.direction);
-  else
-    detail::edge_distance_transform(r.edges, max_d, nullptr, r.distance, nullptr);
+  r.distance = reusable(buf.out_distance, whole.size(), CV_32F);
+  if (part) r.distance.setTo(max_d);
+  cv::Mat distance_in = r.distance(roi);
+  if (params_.directions) {
+    r.direction = reusable(buf.out_direction, whole.size(), CV_32FC2);
+    if (part) r.direction.setTo(cv::Scalar(0.f, 0.f));
+    cv::Mat direction_in = r.direction(roi);
+    detail::edge_distance_transform(edges_in, max_d, &edge_tangents(edges_in, dx, dy), distance_in, &direction_in);
+  } else {
+    detail::edge_distance_transform(edges_in, max_d, nullptr, distance_in, nullptr);
+  }
   r.distance_ms = ms_since(t0);
 
   r.ok = true;

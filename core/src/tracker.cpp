@@ -56,7 +56,47 @@ double tube_width(const Link& link) {
   return 2.0 * r[k];
 }
 
+// The corners of the mesh's axis-aligned box.
+std::array<Eigen::Vector3d, 8> mesh_box(const Mesh& mesh) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+  for (const Eigen::Vector3f& v : mesh.vertices()) {
+    lo = lo.cwiseMin(v.cast<double>());
+    hi = hi.cwiseMax(v.cast<double>());
+  }
+  if (mesh.vertices().empty()) lo = hi = Eigen::Vector3d::Zero();
+  std::array<Eigen::Vector3d, 8> c;
+  for (int i = 0; i < 8; ++i) c[i] = Eigen::Vector3d(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z());
+  return c;
+}
+
 }  // namespace
+
+cv::Rect Tracker::arm_region(const Pose& T_cam_world, const std::vector<Pose>& T_world_link) const {
+  const Camera& cam = engine_.camera();
+  const cv::Rect whole(0, 0, cam.width(), cam.height());
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, longest = 0;
+  auto project = [&](const Eigen::Vector3d& p_cam, Eigen::Vector2d& px) {
+    if (p_cam.z() < 0.01) return false;  // near or behind the camera: it may cover anything
+    px = cam.project_pinhole(p_cam);
+    return px.allFinite();
+  };
+  for (int l = 0; l < arm_.num_links(); ++l) {
+    const Pose T = T_cam_world * T_world_link[l];
+    Eigen::Vector2d px, a, b;
+    for (const Eigen::Vector3d& c : box_[l]) {
+      if (!project(T * c, px)) return whole;
+      x0 = std::min(x0, px.x()), x1 = std::max(x1, px.x()), y0 = std::min(y0, px.y()), y1 = std::max(y1, px.y());
+    }
+    const Link& link = arm_.links()[l];
+    if (project(T * link.proximal, a) && project(T * link.distal, b)) longest = std::max(longest, (b - a).norm());
+  }
+  const double m = longest + config_.edge_roi_margin_px;
+  const cv::Rect box(cv::Point(static_cast<int>(std::floor(std::max(x0 - m, -1.0))), static_cast<int>(std::floor(std::max(y0 - m, -1.0)))),
+                     cv::Point(static_cast<int>(std::ceil(std::min(x1 + m, cam.width() + 1.0))),
+                               static_cast<int>(std::ceil(std::min(y1 + m, cam.height() + 1.0)))));
+  const cv::Rect roi = box & whole;
+  return roi.empty() ? whole : roi;  // the arm out of view: look everywhere
+}
 
 ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges,
                               bool oriented) const {
@@ -75,7 +115,10 @@ Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& conf
   previous_ = poses_;
   untracked_s_.assign(arm.num_links(), 0.0);
   confirmed_.assign(arm.num_links(), true);
-  for (const Link& link : arm.links()) width_m_.push_back(tube_width(link));
+  for (const Link& link : arm.links()) {
+    width_m_.push_back(tube_width(link));
+    box_.push_back(mesh_box(*link.mesh));
+  }
 }
 
 Tracker::~Tracker() = default;
@@ -267,12 +310,13 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   ++images_id_;
 
   auto t = Clock::now();
-  const EdgeResult edges = edges_.process(image);
-  out.timings.edges_ms = ms_since(t);
-
-  t = Clock::now();
   const std::vector<Pose> predicted = predict();
   out.timings.predict_ms = ms_since(t);
+
+  t = Clock::now();
+  const cv::Rect roi = config_.edge_roi ? arm_region(T_world_cam.inverse(), predicted) : cv::Rect();
+  const EdgeResult edges = edges_.process(image, roi);
+  out.timings.edges_ms = ms_since(t);
 
   if (!edges.ok) {
     // Nothing to see: report the prediction, keep the state for the next frame.

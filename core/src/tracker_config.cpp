@@ -144,6 +144,8 @@ Fields config_fields(TrackerConfig& c) {
       .add("oriented_grid", c.oriented_grid)
       .nest("grid", grid_fields(c.grid))
       .nest("recovery_grid", grid_fields(c.recovery_grid))
+      .add("edge_roi", c.edge_roi)
+      .add("edge_roi_margin_px", c.edge_roi_margin_px)
       .add("motion_model", c.motion_model)
       .add("velocity_damping", c.velocity_damping)
       .add("min_inlier_ratio", c.min_inlier_ratio)
@@ -186,6 +188,7 @@ void validate(const TrackerConfig& c, const std::string& where) {
   if (!(c.reacquire_confirm_in_image >= 0 && c.reacquire_confirm_in_image <= 1))
     throw FormatError(where + ".reacquire_confirm_in_image: must be in [0, 1]");
   if (c.reacquire_check_every < 0) throw FormatError(where + ".reacquire_check_every: must be >= 0 (0: no check-ups)");
+  if (!(c.edge_roi_margin_px >= 0)) throw FormatError(where + ".edge_roi_margin_px: must be >= 0");
   if (c.refine_rounds < 0) throw FormatError(where + ".refine_rounds: must be >= 0");
   if (!(c.max_score_px > 0)) throw FormatError(where + ".max_score_px: must be positive");
   if (!(c.min_oriented_ratio >= 0 && c.min_oriented_ratio <= 1))

@@ -95,7 +95,7 @@ void bind_tracking_parts(py::module_& m) {
       .def_property_readonly("pinhole", &EdgeExtractor::pinhole,
                              "the camera the outputs obey (the input camera without distortion)")
       .def_property_readonly("camera", &EdgeExtractor::camera)
-      .def("process", [](const EdgeExtractor& ex, py::array image) {
+      .def("process", [](const EdgeExtractor& ex, py::array image, py::object roi) {
         if (!py::dtype::of<uint8_t>().is(image.dtype()))
           throw FormatError("EdgeExtractor.process: image: expected uint8, got " +
                             std::string(py::str(image.dtype())));
@@ -103,6 +103,13 @@ void bind_tracking_parts(py::module_& m) {
         if (!(image.ndim() == 2 || colour))
           throw FormatError("EdgeExtractor.process: image: expected shape (H, W, 3) RGB or (H, W), got " +
                             shape_of(image));
+        cv::Rect region;
+        if (!roi.is_none()) {
+          const auto r = roi.cast<std::vector<int>>();
+          if (r.size() != 4 || r[2] < 0 || r[3] < 0)
+            throw FormatError("EdgeExtractor.process: roi: expected (x, y, width, height) with width, height >= 0");
+          region = cv::Rect(r[0], r[1], r[2], r[3]);
+        }
         U8 a = U8::ensure(image);  // C-contiguous (a copy only when the input was not)
         cv::Mat view(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), colour ? CV_8UC3 : CV_8UC1,
                      const_cast<uint8_t*>(a.data()));
@@ -111,7 +118,7 @@ void bind_tracking_parts(py::module_& m) {
           py::gil_scoped_release release;
           cv::Mat bgr;
           if (colour) cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);  // NumPy images are RGB, the core's BGR
-          r = ex.process(colour ? bgr : view);
+          r = ex.process(colour ? bgr : view, region);
         }
         py::dict t;
         t["undistort_ms"] = r.undistort_ms;
@@ -131,8 +138,9 @@ void bind_tracking_parts(py::module_& m) {
         d["dropped_segments"] = r.dropped_segments;
         d["timings"] = t;
         return d;
-      }, py::arg("image"),
-         "image: uint8 (H, W, 3) RGB or (H, W) grey of the camera's size.\n"
+      }, py::arg("image"), py::arg("roi") = py::none(),
+         "image: uint8 (H, W, 3) RGB or (H, W) grey of the camera's size; roi: optional (x, y, width, height), "
+         "the only part searched for edges (outside it: none).\n"
          "Returns dict: edges (H, W) uint8 (255 on kept edges), distance (H, W) float32 pixels, grey (H, W) uint8 "
          "undistorted, direction (H, W, 2) float32 unit tangent of the nearest edge ((0, 0): none; absent when "
          "directions=False), ok (False for an empty, blank or wrongly sized image: then distance is all max_distance_px), "

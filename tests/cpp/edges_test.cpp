@@ -235,6 +235,62 @@ TEST(EdgeExtractor, UndistortsSoThatPinholeProjectionHitsTheEdges) {
   EXPECT_GT((cam.project(pts[0]) - cam.project_pinhole(pts[0])).norm(), 15.0);
 }
 
+// The tracker looks for edges only about the arm's predicted image: inside
+// that region the result is the whole image's (but near its border, where
+// the blur, Canny's links and the chains' lengths see less), outside there
+// are none. With and without undistortion.
+TEST(EdgeExtractor, ARegionOfInterestMatchesTheWholeImageInside) {
+  std::mt19937 rng(5);
+  cv::Mat im(480, 640, CV_8UC3, cv::Scalar(70, 90, 80));
+  std::uniform_int_distribution<int> X(0, 639), Y(0, 479), R(5, 60), C(0, 255);
+  for (int i = 0; i < 60; ++i)
+    cv::circle(im, cv::Point(X(rng), Y(rng)), R(rng), cv::Scalar(C(rng), C(rng), C(rng)), i % 3 ? cv::FILLED : 2);
+  Eigen::Matrix3d K;
+  K << 500, 0, 319.5, 0, 500, 239.5, 0, 0, 1;
+  const cv::Rect roi(150, 100, 300, 250);
+  for (const bool distorted : {false, true}) {
+    SCOPED_TRACE(distorted ? "distorted" : "pinhole");
+    Camera cam(K, distorted ? std::vector<double>{-0.2, 0.05, 0, 0, 0} : std::vector<double>{}, 640, 480);
+    EdgeParams p;
+    p.directions = true;
+    EdgeExtractor ex(cam, p);
+    const EdgeResult all = ex.process(im);
+    const cv::Mat all_edges = all.edges.clone(), all_distance = all.distance.clone(), all_direction = all.direction.clone();
+    const EdgeResult same = ex.process(im, cv::Rect(-10, -10, 700, 500));  // clipped to the whole image
+    EXPECT_EQ(cv::countNonZero(same.edges != all_edges), 0);
+    EXPECT_EQ(cv::countNonZero(same.distance != all_distance), 0);
+    const EdgeResult part = ex.process(im, roi);
+    ASSERT_TRUE(part.ok);
+    int outside_wrong = 0, inner = 0, edge_diff = 0, near = 0, dist_diff = 0, far_diff = 0;
+    for (int y = 0; y < 480; ++y)
+      for (int x = 0; x < 640; ++x) {
+        const bool in = roi.contains(cv::Point(x, y));
+        if (!in) {
+          outside_wrong += part.edges.at<uchar>(y, x) != 0 || part.distance.at<float>(y, x) != p.max_distance_px ||
+                           part.direction.at<cv::Vec2f>(y, x) != cv::Vec2f(0, 0);
+          continue;
+        }
+        const int border = std::min({x - roi.x, roi.x + roi.width - 1 - x, y - roi.y, roi.y + roi.height - 1 - y});
+        if (border < 24) continue;  // a chain cut by the border may fall below min_segment_px
+        ++inner;
+        edge_diff += part.edges.at<uchar>(y, x) != all_edges.at<uchar>(y, x);
+        const float d = all_distance.at<float>(y, x);
+        if (d < border - 24) {
+          ++near;
+          dist_diff += std::abs(part.distance.at<float>(y, x) - d) > 1e-4f;
+          far_diff += std::abs(part.distance.at<float>(y, x) - d) > 1.5f;
+        }
+      }
+    EXPECT_EQ(outside_wrong, 0);
+    EXPECT_GT(cv::countNonZero(all_edges(roi)), 2000);
+    EXPECT_LE(edge_diff, inner / 2000) << edge_diff << " of " << inner;
+    EXPECT_GT(near, inner / 2);
+    EXPECT_LE(dist_diff, near / 200) << dist_diff << " of " << near;
+    EXPECT_LE(far_diff, near / 1000) << far_diff << " of " << near;
+    EXPECT_LT(part.edge_pixels, all.edge_pixels);
+  }
+}
+
 TEST(EdgeExtractor, SampleFrameTiming) {
   const std::string dir = test::shared_dir();
   if (dir.empty()) GTEST_SKIP() << "no shared folder";

@@ -32,6 +32,20 @@ def test_edge_directions_are_unit_tangents(scene):
     assert "direction" not in linktrack.EdgeExtractor(seq.camera).process(seq.image(10))
 
 
+def test_edges_in_a_region_are_the_whole_images_there(scene):
+    """The region the tracker asks for: the whole image's edges inside (away from its border), none outside."""
+    seq, edges, _ = scene
+    ex = linktrack.EdgeExtractor(seq.camera, directions=True)
+    part = ex.process(seq.image(10), roi=(151, 40, 297, 400))
+    inside = (slice(70, 410), slice(181, 418))  # 30 px in from the region's border
+    np.testing.assert_array_equal(part["edges"][inside], edges["edges"][inside])
+    assert not part["edges"][:, :151].any() and not part["edges"][:40].any()
+    assert (part["distance"][:, 448:] == 50.0).all() and not part["direction"][440:].any()
+    np.testing.assert_array_equal(part["grey"], edges["grey"])  # grey stays whole
+    with pytest.raises(linktrack.Error, match="roi"):
+        ex.process(seq.image(10), roi=(0, 0, -5, 10))
+
+
 def test_oriented_scores_keep_fewer_inliers_and_the_device_agrees(scene):
     seq, edges, hyps = scene
     cpu = linktrack.TemplateEngine(seq.arm, seq.camera, device="cpu", orientation_deg=30.0)

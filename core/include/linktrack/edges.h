@@ -77,7 +77,10 @@ class EdgeExtractor {
   const EdgeParams& params() const { return params_; }
 
   // bgr_or_grey: CV_8UC3 (BGR), CV_8UC4 (BGRA) or CV_8UC1 of the camera's size.
-  EdgeResult process(const cv::Mat& bgr_or_grey) const;
+  // roi: where to look for edges (clipped to the image; empty: everywhere).
+  // Outside it there are none: edges 0, distance max_distance_px, direction
+  // (0, 0); inside, edges beyond it do not count. grey is always whole.
+  EdgeResult process(const cv::Mat& bgr_or_grey, cv::Rect roi = cv::Rect()) const;
 
  private:
   EdgeResult failed(std::string problem) const;

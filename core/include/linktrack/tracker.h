@@ -30,6 +30,7 @@
 //   TrackStep s = tracker.step(image_bgr, T_world_camera);   // s.poses, s.states, ...
 #pragma once
 
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -92,6 +93,12 @@ struct TrackerConfig {
   // generated sequences, 2.3 ms a frame saved on lavapipe).
   ViewpointGrid grid{2, 2, 3.0, Pivot::MeshCentre};
   ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
+  // Edges only about the arm's predicted image (edge_roi): the box of every
+  // link's predicted mesh box, widened by the longest link's image length
+  // (re-acquisition swings a link about its joint) and edge_roi_margin_px;
+  // the whole image when a link is behind the camera or the arm is out of view.
+  bool edge_roi = true;
+  double edge_roi_margin_px = 24.0;
   // Prediction: "velocity" extrapolates each link's last motion (damped),
   // "constant" keeps its last world pose.
   std::string motion_model = "velocity";
@@ -221,6 +228,8 @@ class Tracker {
 
  private:
   std::vector<Pose> predict() const;
+  // Where to look for edges (TrackerConfig::edge_roi).
+  cv::Rect arm_region(const Pose& T_cam_world, const std::vector<Pose>& T_world_link) const;
   // Scores the grid around each link's prediction; fills best pose/score per link.
   void match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
              const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
@@ -246,6 +255,7 @@ class Tracker {
   // filled pose, half out of the image, is not yet confirmed).
   std::vector<bool> confirmed_;
   std::vector<double> width_m_;  // per link: the tube's width (see oriented_min_width_px)
+  std::vector<std::array<Eigen::Vector3d, 8>> box_;  // per link: its mesh box's corners (link frame)
   int frame_ = 0;
   uint64_t images_id_ = 0;  // names each step's images for the engine (uploaded once a frame)
   bool have_previous_ = false;
