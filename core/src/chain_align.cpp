@@ -2,6 +2,9 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <functional>
+
+#include <opencv2/core/utility.hpp>
 
 #include "distance_lookup.h"
 
@@ -38,7 +41,6 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   const Pose T_cam_world = T_world_cam.inverse();
   const Eigen::Matrix3d Rcw = T_cam_world.linear();
   ChainAlignResult res;
-  res.used.assign(n, false);
 
   // The ancestors of every link, itself first (for the Jacobian).
   std::vector<std::vector<int>> chain(n);
@@ -49,14 +51,21 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   const std::vector<Pose> start = T;
   std::vector<std::vector<Eigen::Vector3f>> points(n);
   std::vector<std::vector<Eigen::Vector2f>> normals(n);  // image normal of the contour at each point
+  std::vector<char> used(n, 0);  // (not vector<bool>: the links are filled in parallel)
+  // The links one by one on the threads; each writes its own entries only.
+  auto per_link = [n](const std::function<void(int)>& f) {
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+      for (int l = r.start; l < r.end; ++l) f(l);
+    });
+  };
   auto recontour = [&]() {
-    for (int l = 0; l < n; ++l) {
+    per_link([&](int l) {
       auto s = engine.make_template(l, T_cam_world * T[l]);
       const int inside = samples_inside(s, cam.width(), cam.height());
       points[l].clear();
       normals[l].clear();
-      res.used[l] = !s.empty() && inside >= params.min_in_image * static_cast<double>(s.size());
-      if (!res.used[l]) continue;
+      used[l] = !s.empty() && inside >= params.min_in_image * static_cast<double>(s.size());
+      if (!used[l]) return;
       const size_t stride = params.max_points > 0 ? std::max<size_t>(1, s.size() / params.max_points) : 1;
       for (size_t i = 0; i < s.size(); i += stride) {
         if (occlusion) {
@@ -69,7 +78,7 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
         points[l].push_back(s[i].model);
         normals[l].push_back(Eigen::Vector2f(-s[i].dir.y(), s[i].dir.x()));
       }
-    }
+    });
   };
   // Each link's lever for the prior: a rotation moves its distal end by length * angle.
   std::vector<double> lever(n);
@@ -82,16 +91,24 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
     Eigen::MatrixXd H = Eigen::MatrixXd::Zero(dim, dim);
     Eigen::VectorXd g = Eigen::VectorXd::Zero(dim);
     double cost = 0;
-    for (int l = 0; l < n; ++l) {
-      if (!res.used[l]) continue;
+    // Per point, J = [J_self | J_a ...]: J_self = -Jx [R_l (p - proximal)]x
+    // (rotating the link itself) and, for an ancestor a, J_a = -Jx S_a with
+    // S_a = [R_a (distal_a - proximal_a)]x the same for every point of l.
+    // So the sums below are all the points contribute; the blocks of H
+    // follow from them at the end, whatever the depth of the chain. The
+    // sums are per link, in parallel; H and g are assembled in link order.
+    struct Sums {
+      Eigen::Matrix3d Q, P, M;
+      Eigen::Vector3d r0, r;
+      double cost;
+    };
+    std::vector<Sums> sums(n);
+    per_link([&](int l) {
+      if (!used[l]) return;
       const Link& link = arm.links()[l];
-      // Per point, J = [J_self | J_a ...]: J_self = -Jx [R_l (p - proximal)]x
-      // (rotating the link itself) and, for an ancestor a, J_a = -Jx S_a with
-      // S_a = [R_a (distal_a - proximal_a)]x the same for every point of l.
-      // So the sums below are all the points contribute; the blocks of H
-      // follow from them at the end, whatever the depth of the chain.
       Eigen::Matrix3d Q = Eigen::Matrix3d::Zero(), P = Eigen::Matrix3d::Zero(), M = Eigen::Matrix3d::Zero();
       Eigen::Vector3d r0 = Eigen::Vector3d::Zero(), r = Eigen::Vector3d::Zero();
+      double cost = 0;
       for (size_t pi = 0; pi < points[l].size(); ++pi) {
         const Eigen::Vector3f& pm = points[l][pi];
         const Eigen::Vector3d xw = T[l] * pm.cast<double>();
@@ -123,6 +140,12 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
         r0 += w * d * J0.transpose();
         r += w * d * Jx.transpose();
       }
+      sums[l] = {Q, P, M, r0, r, cost};
+    });
+    for (int l = 0; l < n; ++l) {
+      if (!used[l]) continue;
+      const auto& [Q, P, M, r0, r, link_cost] = sums[l];
+      cost += link_cost;
       const auto& anc = chain[l];
       std::vector<Eigen::Matrix3d> S(anc.size());
       for (size_t k = 1; k < anc.size(); ++k) {
@@ -166,6 +189,7 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   T_world_link = T;
   // The fit's own evidence at the result, as the engine would score it.
   recontour();
+  res.used.assign(used.begin(), used.end());
   res.link_scores.assign(n, params.inlier_px);
   res.image_score = 0;
   for (int l = 0; l < n; ++l) {
