@@ -461,6 +461,20 @@ def test_default_config_is_valid_json_and_round_trips():
     assert partial["lost_after_s"] == 2.0 and partial["grid"] == cfg["grid"]
 
 
+def test_edges_about_the_arm_track_as_the_whole_image(loop_seq, loop_run):
+    """edge_roi (on by default) looks for edges only about the arm's predicted image: inside that
+    region the edges are the whole image's, so the tracking is the same (on this sequence, bit for
+    bit; the bound leaves room for a decision flipped at the region's border)."""
+    whole = linktrack.track_sequence(loop_seq, config={"edge_roi": False})
+    part = loop_run[0]
+    names = whole["sequence"].arm.link_names
+    same_state = np.mean([np.array(whole["states"][n]) == np.array(part["states"][n]) for n in names])
+    moved_mm = [1000 * np.linalg.norm(np.array(whole["poses"][n])[:, :3, 3] - np.array(part["poses"][n])[:, :3, 3], axis=1)
+                for n in names]
+    assert same_state >= 0.95
+    assert np.median(np.concatenate(moved_mm)) < 0.1
+
+
 def test_align_chain_brings_a_swung_link_back(loop_seq):
     """The chain fit on its own, from Python: link 2 and what hangs from it swung 4 degrees off the
     ground truth come back to within a few millimetres, the links above stay, and bad shapes are
