@@ -56,19 +56,6 @@ double tube_width(const Link& link) {
   return 2.0 * r[k];
 }
 
-// The corners of the mesh's axis-aligned box.
-std::array<Eigen::Vector3d, 8> mesh_box(const Mesh& mesh) {
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
-  for (const Eigen::Vector3f& v : mesh.vertices()) {
-    lo = lo.cwiseMin(v.cast<double>());
-    hi = hi.cwiseMax(v.cast<double>());
-  }
-  if (mesh.vertices().empty()) lo = hi = Eigen::Vector3d::Zero();
-  std::array<Eigen::Vector3d, 8> c;
-  for (int i = 0; i < 8; ++i) c[i] = Eigen::Vector3d(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z());
-  return c;
-}
-
 }  // namespace
 
 cv::Rect Tracker::arm_region(const Pose& T_cam_world, const std::vector<Pose>& T_world_link) const {
@@ -82,12 +69,14 @@ cv::Rect Tracker::arm_region(const Pose& T_cam_world, const std::vector<Pose>& T
   };
   for (int l = 0; l < arm_.num_links(); ++l) {
     const Pose T = T_cam_world * T_world_link[l];
+    const Link& link = arm_.links()[l];
+    const Eigen::Vector3d lo = link.mesh->bbox_min().cast<double>(), hi = link.mesh->bbox_max().cast<double>();
     Eigen::Vector2d px, a, b;
-    for (const Eigen::Vector3d& c : box_[l]) {
-      if (!project(T * c, px)) return whole;
+    for (int i = 0; i < 8; ++i) {  // the mesh box's corners
+      if (!project(T * Eigen::Vector3d(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z()), px))
+        return whole;
       x0 = std::min(x0, px.x()), x1 = std::max(x1, px.x()), y0 = std::min(y0, px.y()), y1 = std::max(y1, px.y());
     }
-    const Link& link = arm_.links()[l];
     if (project(T * link.proximal, a) && project(T * link.distal, b)) longest = std::max(longest, (b - a).norm());
   }
   const double m = longest + config_.edge_roi_margin_px;
@@ -115,10 +104,7 @@ Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& conf
   previous_ = poses_;
   untracked_s_.assign(arm.num_links(), 0.0);
   confirmed_.assign(arm.num_links(), true);
-  for (const Link& link : arm.links()) {
-    width_m_.push_back(tube_width(link));
-    box_.push_back(mesh_box(*link.mesh));
-  }
+  for (const Link& link : arm.links()) width_m_.push_back(tube_width(link));
 }
 
 Tracker::~Tracker() = default;
@@ -308,13 +294,14 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   TrackStep out;
   out.frame = frame_++;
   ++images_id_;
+  const Pose T_cam_world = T_world_cam.inverse();
 
   auto t = Clock::now();
   const std::vector<Pose> predicted = predict();
   out.timings.predict_ms = ms_since(t);
 
   t = Clock::now();
-  const cv::Rect roi = config_.edge_roi ? arm_region(T_world_cam.inverse(), predicted) : cv::Rect();
+  const cv::Rect roi = config_.edge_roi ? arm_region(T_cam_world, predicted) : cv::Rect();
   const EdgeResult edges = edges_.process(image, roi);
   out.timings.edges_ms = ms_since(t);
 
@@ -341,7 +328,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   OcclusionImage occ;
   if (config_.occlusion) {
     std::vector<Pose> T_cam_pred(n);
-    for (int l = 0; l < n; ++l) T_cam_pred[l] = T_world_cam.inverse() * predicted[l];
+    for (int l = 0; l < n; ++l) T_cam_pred[l] = T_cam_world * predicted[l];
     occ = engine_.render_occlusion(T_cam_pred);
   }
   const OcclusionImage* occ_ptr = config_.occlusion ? &occ : nullptr;
@@ -358,7 +345,6 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   // Below the grid's step: every link through the chain, or each tracked link alone.
   t = Clock::now();
   std::vector<bool> jumped(n, false);  // re-acquired this frame (with what hangs from them)
-  const Pose T_cam_world = T_world_cam.inverse();
   if (config_.alignment == "chain") {
     std::vector<Pose> start = predicted;
     for (int l = 0; l < n; ++l)

@@ -30,7 +30,6 @@
 //   TrackStep s = tracker.step(image_bgr, T_world_camera);   // s.poses, s.states, ...
 #pragma once
 
-#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -255,7 +254,6 @@ class Tracker {
   // filled pose, half out of the image, is not yet confirmed).
   std::vector<bool> confirmed_;
   std::vector<double> width_m_;  // per link: the tube's width (see oriented_min_width_px)
-  std::vector<std::array<Eigen::Vector3d, 8>> box_;  // per link: its mesh box's corners (link frame)
   int frame_ = 0;
   uint64_t images_id_ = 0;  // names each step's images for the engine (uploaded once a frame)
   bool have_previous_ = false;
