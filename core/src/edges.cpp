@@ -84,6 +84,14 @@ void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixel
   }
 }
 
+// Sets the pixels of m outside roi to v (those inside are written after).
+void fill_outside(cv::Mat& m, cv::Rect roi, const cv::Scalar& v) {
+  m.rowRange(0, roi.y).setTo(v);
+  m.rowRange(roi.y + roi.height, m.rows).setTo(v);
+  m(cv::Rect(0, roi.y, roi.x, roi.height)).setTo(v);
+  m(cv::Rect(roi.x + roi.width, roi.y, m.cols - roi.x - roi.width, roi.height)).setTo(v);
+}
+
 // A result buffer: the one handed out last time when its caller has let it
 // go (refilling is cheaper than fresh pages), else a new one.
 cv::Mat& reusable(cv::Mat& held, cv::Size size, int type) {
@@ -206,7 +214,10 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   // around it: OpenCV's 8-bit blur rounds differently on a view at an odd
   // offset, and a grey level moves Canny's decisions (2 % of the sample's
   // edge pixels). From its own buffer the part is the whole image's, bit for bit.
-  const int pad = params_.blur_sigma > 0 ? static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1 : 0;
+  // Kernel cut at 2 sigma (5 taps for sigma 1): against sensor noise that
+  // is enough, and twice as fast as OpenCV's default 3-sigma kernel.
+  const int blur_half = params_.blur_sigma > 0 ? static_cast<int>(std::ceil(2 * params_.blur_sigma)) : 0;
+  const int pad = params_.blur_sigma > 0 ? blur_half + 1 : 0;
   const cv::Rect wide = part ? cv::Rect(roi.x - pad, roi.y - pad, roi.width + 2 * pad, roi.height + 2 * pad) & whole : whole;
   const cv::Rect inner(roi.x - wide.x, roi.y - wide.y, roi.width, roi.height);  // the roi within `wide`
   r.grey = reusable(buf.out_grey, grey.size(), CV_8U);
@@ -232,9 +243,7 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   // never made to refer to the caller's images.)
   cv::Mat smooth;  // from here on, images are the roi's size
   if (params_.blur_sigma > 0) {
-    // Kernel cut at 2 sigma (5 taps for sigma 1): against sensor noise that
-    // is enough, and twice as fast as OpenCV's default 3-sigma kernel.
-    const int k = 2 * static_cast<int>(std::ceil(2 * params_.blur_sigma)) + 1;
+    const int k = 2 * blur_half + 1;
     cv::GaussianBlur(source, buf.smooth, cv::Size(k, k), params_.blur_sigma, params_.blur_sigma, cv::BORDER_REPLICATE);
     smooth = buf.smooth(inner);
   } else {
@@ -283,7 +292,7 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   // one group, which is what we want: a contour with a branch is not clutter).
   t0 = Clock::now();
   r.edges = reusable(buf.out_edges, whole.size(), CV_8U);
-  if (part) r.edges.setTo(0);
+  if (part) fill_outside(r.edges, roi, cv::Scalar(0));
   cv::Mat edges_in = r.edges(roi);
   group_edges(canny, params_.min_segment_px, edges_in, r.edge_pixels, r.segments, r.dropped_segments);
   r.group_ms = ms_since(t0);
@@ -293,11 +302,11 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   t0 = Clock::now();
   const float max_d = static_cast<float>(params_.max_distance_px);
   r.distance = reusable(buf.out_distance, whole.size(), CV_32F);
-  if (part) r.distance.setTo(max_d);
+  if (part) fill_outside(r.distance, roi, cv::Scalar(max_d));
   cv::Mat distance_in = r.distance(roi);
   if (params_.directions) {
     r.direction = reusable(buf.out_direction, whole.size(), CV_32FC2);
-    if (part) r.direction.setTo(cv::Scalar(0.f, 0.f));
+    if (part) fill_outside(r.direction, roi, cv::Scalar(0.f, 0.f));
     cv::Mat direction_in = r.direction(roi);
     detail::edge_distance_transform(edges_in, max_d, &edge_tangents(edges_in, dx, dy), distance_in, &direction_in);
   } else {
