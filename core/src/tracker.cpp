@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "linktrack/error.h"
 #include "linktrack/topology.h"
 
@@ -32,6 +34,15 @@ EdgeParams with_directions(const TrackerConfig& c) {
 const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
   return edges.direction.empty() || !c.oriented_grid ? nullptr : &edges.direction;
 }
+
+// Re-aiming a link below a re-acquired one (TrackerConfig::reacquire_descend):
+// a template with more than kMaxOverlap of its samples within kOverlapPx of
+// another link's lies on that link's outline.
+constexpr int kOverlapPx = 2;
+constexpr double kMaxOverlap = 0.25;
+
+// The edge tangents, when the edge stage made them.
+const cv::Mat* edge_directions(const EdgeResult& edges) { return edges.direction.empty() ? nullptr : &edges.direction; }
 
 // Turns link l, and everything hanging from it, by the rotation that takes
 // its orientation to R_world_link, then closes the chain.
@@ -170,69 +181,146 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   }
 }
 
-int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                       std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped) {
+std::vector<Pose> Tracker::joint_cone(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const {
+  const int parent = arm_.parent_link(l);
+  const int joint = arm_.parent_joint(l);
+  const Eigen::Vector3d parent_axis = (T_cam_world.linear() * poses[parent].linear()) * arm_.links()[parent].axis();
+  return joint_cone_hypotheses(T_cam_world * poses[l], arm_.links()[l], parent_axis,
+                               std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire_max_bend_deg),
+                               config_.reacquire_step_deg);
+}
+
+Tracker::ConeScores Tracker::score_cones(const EdgeResult& edges, const OcclusionImage* occ,
+                                         const std::vector<std::vector<Pose>>& cones) {
   const int n = arm_.num_links();
-  const Pose T_cam_world = T_world_cam.inverse();
-  const Camera& cam = engine_.camera();
-  std::vector<std::vector<Pose>> hyps(n);
-  std::vector<bool> candidate(n, false);
-  bool any = false;
+  ConeScores out;
+  out.whole.resize(n);
+  out.valid.resize(n);
+  out.outside.assign(n, 0.0);
+  out.full.assign(n, 1.0);
+  const ScoreResult r = engine_.score(edges.distance, cones, occ, edge_directions(edges), images_id_);
   for (int l = 0; l < n; ++l) {
-    const Pose T = T_cam_world * poses[l];
-    const int parent = arm_.parent_link(l);
-    // Candidates (see TrackerConfig::reacquire): a link whose parent is
-    // tracked, unless it is tracked and confirmed and not in turn for a check-up.
-    const int every = config_.reacquire_check_every;
-    const bool checkup = every > 0 && frame_ % every == 0 && (frame_ / every) % n == l;
-    if ((tracked[l] && confirmed_[l] && !checkup) || parent < 0 || !tracked[parent]) continue;
-    const int joint = arm_.parent_joint(l);
-    const Eigen::Vector3d parent_axis = (T_cam_world.linear() * poses[parent].linear()) * arm_.links()[parent].axis();
-    hyps[l] = joint_cone_hypotheses(T, arm_.links()[l], parent_axis,
-                                    std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire_max_bend_deg),
-                                    config_.reacquire_step_deg);
-    candidate[l] = any = true;
-  }
-  if (!any) return 0;
-  const ScoreResult r = engine_.score(edges.distance, hyps, occ, edges.direction.empty() ? nullptr : &edges.direction,
-                                      images_id_);
-  int moved = 0;
-  for (int l : arm_.order()) {
-    // A link that moved with its parent here was scored where it hung before: next frame.
-    if (!candidate[l] || jumped[l]) continue;
+    const int count = static_cast<int>(cones[l].size());
+    if (count == 0) continue;
     // A template partly outside the image is scored over its whole size
     // (the guess's template size standing for every hypothesis'): a sample
     // outside counts as the cone's median score, the score of the texture
     // here, so a sliver at the border wins nothing by its few good samples
     // and a link half out of the image loses nothing either.
     const size_t row = static_cast<size_t>(l) * r.num_hypotheses;
-    const int count = static_cast<int>(hyps[l].size());
-    const double full = std::max(1.0, static_cast<double>(engine_.make_template(l, hyps[l][0]).size()));
+    const double full = std::max(1.0, static_cast<double>(engine_.make_template(l, cones[l][0]).size()));
     std::vector<float> scored;
     for (int h = 0; h < count; ++h)
       if (r.samples[row + h] > 0) scored.push_back(r.score[row + h]);
     if (scored.empty()) continue;
     std::nth_element(scored.begin(), scored.begin() + scored.size() / 2, scored.end());
     const double outside = scored[scored.size() / 2];
-    auto whole = [&](int h) {
+    out.outside[l] = outside;
+    out.full[l] = full;
+    out.whole[l].resize(count);
+    out.valid[l].resize(count);
+    for (int h = 0; h < count; ++h) {
       const size_t k = row + h;
       const double in = std::min<double>(r.samples[k], full);
-      return (r.score[k] * in + outside * (full - in)) / full;
-    };
-    int best = -1;
-    for (int h = 1; h < count; ++h) {
-      const size_t k = row + h;
-      if (r.inliers[k] >= config_.engine.min_inliers && r.inliers[k] >= config_.min_inlier_ratio * r.samples[k] &&
-          (best < 0 || whole(h) < whole(best)))
-        best = h;
+      out.whole[l][h] = (r.score[k] * in + outside * (full - in)) / full;
+      out.valid[l][h] = r.inliers[k] >= config_.engine.min_inliers && r.inliers[k] >= config_.min_inlier_ratio * r.samples[k];
     }
+  }
+  return out;
+}
+
+bool Tracker::OutlineMask::covers(const std::vector<ContourSample>& tmpl) const {
+  int on = 0, inside = 0;
+  for (const ContourSample& q : tmpl) {
+    const int x = cvRound(q.px.x()), y = cvRound(q.px.y());
+    if (x < 0 || y < 0 || x >= mask.cols || y >= mask.rows) continue;
+    ++inside;
+    on += mask.at<uint8_t>(y, x) != 0;
+  }
+  return on > kMaxOverlap * inside;
+}
+
+Tracker::OutlineMask Tracker::outlines_beside(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const {
+  const Camera& cam = engine_.camera();
+  OutlineMask out;
+  out.mask = cv::Mat(cam.height(), cam.width(), CV_8U, cv::Scalar(0));
+  std::vector<bool> below(poses.size(), false);
+  for (int d : arm_.subtree(l)) below[d] = true;
+  for (size_t k = 0; k < poses.size(); ++k)
+    if (!below[k])
+      for (const ContourSample& q : engine_.make_template(static_cast<int>(k), T_cam_world * poses[k]))
+        cv::circle(out.mask, cv::Point(cvRound(q.px.x()), cvRound(q.px.y())), kOverlapPx, cv::Scalar(255), -1);
+  return out;
+}
+
+void Tracker::descend(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ, int l,
+                      std::vector<Pose>& poses) {
+  const int n = arm_.num_links();
+  const Pose T_cam_world = T_world_cam.inverse();
+  auto children = [&](const std::vector<int>& links) {
+    std::vector<int> out;
+    for (int a : links)
+      for (int jk : arm_.child_joints(a)) out.push_back(arm_.joints()[jk].child);
+    return out;
+  };
+  for (std::vector<int> level = children({l}); !level.empty(); level = children(level)) {
+    std::vector<std::vector<Pose>> cones(n);
+    for (int c : level) cones[c] = joint_cone(T_cam_world, poses, c);
+    const ConeScores s = score_cones(edges, occ, cones);
+    for (int c : level) {
+      if (s.whole[c].empty()) continue;  // out of view: carried along
+      // The cone's templates by score; the first that does not lie on the
+      // other links, if it beats being carried along rigidly.
+      std::vector<int> order;
+      for (int h = 1; h < static_cast<int>(cones[c].size()); ++h)
+        if (s.valid[c][h] && s.whole[c][h] < s.whole[c][0]) order.push_back(h);
+      if (order.empty()) continue;
+      std::sort(order.begin(), order.end(), [&](int a, int b) { return s.whole[c][a] < s.whole[c][b]; });
+      const OutlineMask others = outlines_beside(T_cam_world, poses, c);
+      for (int h : order)
+        if (!others.covers(engine_.make_template(c, cones[c][h]))) {
+          swing(arm_, c, (T_world_cam * cones[c][h]).linear(), poses);
+          break;
+        }
+    }
+  }
+}
+
+int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                       std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped) {
+  const int n = arm_.num_links();
+  const Pose T_cam_world = T_world_cam.inverse();
+  const Camera& cam = engine_.camera();
+  std::vector<std::vector<Pose>> hyps(n);
+  bool any = false;
+  for (int l = 0; l < n; ++l) {
+    const int parent = arm_.parent_link(l);
+    // Candidates (see TrackerConfig::reacquire): a link whose parent is
+    // tracked, unless it is tracked and confirmed and not in turn for a check-up.
+    const int every = config_.reacquire_check_every;
+    const bool checkup = every > 0 && frame_ % every == 0 && (frame_ / every) % n == l;
+    if ((tracked[l] && confirmed_[l] && !checkup) || parent < 0 || !tracked[parent]) continue;
+    hyps[l] = joint_cone(T_cam_world, poses, l);
+    any = true;
+  }
+  if (!any) return 0;
+  const ConeScores cones = score_cones(edges, occ, hyps);
+  int moved = 0;
+  for (int l : arm_.order()) {
+    // A link that moved with its parent here was scored where it hung before: next frame.
+    if (hyps[l].empty() || jumped[l] || cones.whole[l].empty()) continue;
+    const std::vector<double>& whole = cones.whole[l];
+    const int count = static_cast<int>(hyps[l].size());
+    int best = -1;
+    for (int h = 1; h < count; ++h)
+      if (cones.valid[l][h] && (best < 0 || whole[h] < whole[best])) best = h;
     if (best < 0) continue;
-    const double guess = r.samples[row] > 0 ? whole(0) : outside;
+    const double guess = whole[0], outside = cones.outside[l], full = cones.full[l];
     // Confirmed only once the link is mostly in the image: until then it is searched again every frame.
     const auto confirmable = [&](const std::vector<ContourSample>& tmpl) {
       return samples_inside(tmpl, cam.width(), cam.height()) >= config_.reacquire_confirm_in_image * tmpl.size();
     };
-    if (whole(best) > guess - config_.reacquire_margin_px) {
+    if (whole[best] > guess - config_.reacquire_margin_px) {
       // The guess is as good as any.
       confirmed_[l] = tracked[l] && confirmable(engine_.make_template(l, T_cam_world * poses[l]));
       continue;
@@ -241,6 +329,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     // chance too: it must still beat it once fitted itself.
     std::vector<Pose> trial = poses;
     swing(arm_, l, (T_world_cam * hyps[l][best]).linear(), trial);
+    if (config_.reacquire_descend) descend(edges, T_world_cam, occ, l, trial);
     align_chain(engine_, arm_, T_world_cam, edges.distance, trial, config_.chain, occ, config_.engine.occlusion_margin_m);
     // ... and the links it moves or hangs from must not lose by it (a link
     // swung onto its neighbour's edges takes them from the neighbour): the

@@ -164,6 +164,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("reacquire_margin_px", c.reacquire_margin_px)
       .add("reacquire_confirm_in_image", c.reacquire_confirm_in_image)
       .add("reacquire_check_every", c.reacquire_check_every)
+      .add("reacquire_descend", c.reacquire_descend)
       .nest("chain", std::move(chain))
       .nest("align", std::move(align))
       .nest("refine", std::move(refine))

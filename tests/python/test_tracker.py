@@ -214,11 +214,11 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
 # --------------------------------------------------------------------------
 # Re-acquisition
 
-def _swung(seq, link: int, angle_deg: float) -> np.ndarray:
-    """The initial poses with `link` and everything below it turned by angle_deg about its proximal joint
-    (about the camera's optical axis at frame 0, so the swing shows in the image)."""
+def _swung(seq, link: int, angle_deg: float, poses=None) -> np.ndarray:
+    """The initial poses (or `poses`) with `link` and everything below it turned by angle_deg about its
+    proximal joint (about the camera's optical axis at frame 0, so the swing shows in the image)."""
     names = seq.arm.link_names
-    poses = np.array([seq.initial_poses[n] for n in names])
+    poses = np.array([seq.initial_poses[n] for n in names]) if poses is None else poses.copy()
     T_wc = seq.camera_poses[0]
     axis = T_wc[:3, :3] @ np.array([0.0, 0.0, 1.0])
     a = np.radians(angle_deg)
@@ -234,8 +234,8 @@ def _swung(seq, link: int, angle_deg: float) -> np.ndarray:
 def test_a_link_started_off_its_edges_is_found_again(loop_seq):
     """Link 3 and what hangs below it start 30 degrees off: re-acquisition (its joint cone from link 2,
     scored against the image) puts it back within a few frames; without it the chain fit, local,
-    leaves it off. Measured: 21.0 mm at frame 0, then 0.8-3.6 mm; without, 21 mm growing to 82 mm
-    (+30 degrees: 6.2 then 2.1-7.6 mm, without 10.6-16.8 mm)."""
+    leaves it off. Measured: 2.2 mm at frame 0, then 1.7-4.4 mm; without, 22-28 mm over 12 frames
+    (before reacquire_descend: 21.0 mm at frame 0, then 0.8-3.6 mm)."""
     seq = linktrack.Sequence.open(loop_seq)
     start = _swung(seq, 3, -30.0)
     errors = {}
@@ -249,6 +249,25 @@ def test_a_link_started_off_its_edges_is_found_again(loop_seq):
     assert errors[False][0] > 15.0, "the swing should start the link well off"
     assert max(errors[True][3:]) < 8.0, errors[True]
     assert min(errors[False][3:]) > 2 * max(errors[True][3:]), errors[False]
+
+
+def test_a_link_found_again_re_aims_what_hangs_from_it(loop_seq):
+    """Link 3 starts 30 degrees off and link 4 a further 40 degrees, folded against it. Swinging link 3
+    back carries link 4 folded, and that trial loses; with reacquire_descend link 4 takes the best of
+    its own cone from the swung link 3 first. Measured (frames 0-6): link 4 14.9, 5.6, then 2.5-3.5 mm
+    with it; 33-44 mm for seven frames without it."""
+    seq = linktrack.Sequence.open(loop_seq)
+    start = _swung(seq, 4, -40.0, _swung(seq, 3, -30.0))
+    errors = {}
+    for on in (True, False):
+        tracker = linktrack.Tracker(seq.arm, seq.camera, {"reacquire_descend": on})
+        tracker.reset(start, 0, seq.fps)
+        errors[on] = np.array([_link_errors_mm(seq, tracker.step(seq.image(f), seq.camera_poses[f])["poses"], f)
+                               for f in range(7)])
+    print("links 3, 4 error (mm), descending:", np.round(errors[True][:, 3:5].T, 1))
+    print("without:", np.round(errors[False][:, 3:5].T, 1))
+    assert errors[True][2:, 3:5].max() < 8.0, errors[True][:, 3:5]
+    assert errors[False][1:, 4].min() > 2 * errors[True][2:, 4].max(), errors[False][:, 4]
 
 
 # --------------------------------------------------------------------------

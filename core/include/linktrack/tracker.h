@@ -155,7 +155,12 @@ struct TrackerConfig {
   // motion starts afresh. A link counts as confirmed once it is tracked with
   // reacquire_confirm_in_image of its template in the image: until then it
   // is searched every frame. Runs with alignment "chain" (it fits by it).
+  // reacquire_descend: before that fit, each link below the swung one, from
+  // the base outwards, takes the best of its own joint cone from its new
+  // parent, if it beats being carried along rigidly (a link swung back onto
+  // its edges still carries a subtree folded wrong, which loses the trial).
   bool reacquire = true;
+  bool reacquire_descend = true;
   double reacquire_step_deg = 7.0;
   double reacquire_max_bend_deg = 60.0;
   double reacquire_margin_px = 0.25;
@@ -240,6 +245,29 @@ class Tracker {
   // in `jumped` and `tracked`, and returns how many.
   int reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
                 std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped);
+  // The joint cone of each link with a hypothesis list in `cones`, scored in one engine call:
+  // per link, each hypothesis' score over the whole template size (see reacquire) and
+  // whether it keeps enough inliers; the median score (a sample outside the
+  // image counts as it) and the template size scores are taken over.
+  struct ConeScores {
+    std::vector<std::vector<double>> whole;
+    std::vector<std::vector<char>> valid;
+    std::vector<double> outside, full;
+  };
+  ConeScores score_cones(const EdgeResult& edges, const OcclusionImage* occ,
+                         const std::vector<std::vector<Pose>>& cones);
+  std::vector<Pose> joint_cone(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const;
+  // Where the links other than l and its subtree lie in the image (their
+  // samples, widened): a template of l with most of its samples there lies
+  // on their outlines, where it scores as well as on its own.
+  struct OutlineMask {
+    cv::Mat mask;
+    bool covers(const std::vector<ContourSample>& tmpl) const;
+  };
+  OutlineMask outlines_beside(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const;
+  // reacquire_descend: the links below l re-aimed in turn, from the base outwards.
+  void descend(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ, int l,
+               std::vector<Pose>& poses);
 
   Arm arm_;
   Camera camera_;
