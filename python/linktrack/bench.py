@@ -442,21 +442,29 @@ def run_engine(args: argparse.Namespace) -> int:
 # linktrack bench track
 
 def bench_track(sequence: str | None = None, config: str | None = None, runs: int = 3, frames: int | None = None,
-                device: str | None = None, synth_frames: int = 30) -> dict:
+                device: str | None = None, synth_frames: int = 30, baseline: str | None = None) -> dict:
     """Runs the tracker over the sequence `runs` times (the first `frames` frames).
 
     config: a JSON file (or text); device overrides its device. Returns a dict: source,
     sequence, device, frames, runs, stages (stage -> median / p90 ms over every frame of
     every run), fps (frames per second over all runs, image reading included), elapsed_s,
     accuracy (the last run's evaluation figures, None without ground truth).
+
+    baseline: a second configuration ('defaults' or a file), run in turn with the first
+    (A, B, A, B, ...) so both see the same load; adds "baseline" (its stages) and
+    "paired": per stage, the median over frames of A's time over B's on the same frame
+    of the same round, and the ratio of the two medians.
     """
     from .evaluation import evaluate
     from .tracking import track_sequence
     if runs < 1:
         raise ValueError(f"--runs must be at least 1, got {runs}")
     cfg = _config_dict(config)
+    base_cfg = None if baseline is None else _config_dict(None if baseline == "defaults" else baseline)
     if device is not None:
         cfg["device"] = device
+        if base_cfg is not None:
+            base_cfg["device"] = device
     out = {"machine": machine(), "runs": runs}
     with sequence_source(sequence, frames or synth_frames) as (path, source):
         seq = _core.Sequence.open(path)
@@ -464,12 +472,16 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
         if n < 1:
             raise ValueError(f"--frames must be at least 1, got {frames}")
         timings, elapsed, res = [], [], None
+        base_timings = []
         tmp = tempfile.mkdtemp(prefix="linktrack-bench-track-")
         try:
             for _ in range(runs):
                 res = track_sequence(path, out_dir=tmp, config=json.dumps(cfg), frames=(0, n), quiet=True)
                 timings += res["timings"]
                 elapsed.append(res["elapsed_s"])
+                if base_cfg is not None:
+                    base_timings += track_sequence(path, config=json.dumps(base_cfg), frames=(0, n),
+                                                   quiet=True)["timings"]
             accuracy = None
             if seq.ground_truth is not None:
                 ev = evaluate(seq, tmp, predicted_frames_only=True)
@@ -487,6 +499,15 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
                    stages={s: _stats([t[s] for t in timings]) for s in TRACK_STAGES},
                    fps=n * runs / sum(elapsed), elapsed_s=sum(elapsed), accuracy=accuracy,
                    states={s: float(np.mean(states == s)) for s in ("tracked", "filled", "lost")})
+        if base_cfg is not None:
+            out["baseline"] = {"config": baseline, "stages": {s: _stats([t[s] for t in base_timings]) for s in TRACK_STAGES}}
+            out["paired"] = {}
+            for s in TRACK_STAGES:
+                a = np.array([t[s] for t in timings]), np.array([t[s] for t in base_timings])
+                both = (a[0] > 0) & (a[1] > 0)
+                out["paired"][s] = {
+                    "median_ratio": float(np.median(a[0][both] / a[1][both])) if both.any() else None,
+                    "ratio_of_medians": (float(np.median(a[0]) / np.median(a[1])) if np.median(a[1]) > 0 else None)}
     return out
 
 
@@ -503,6 +524,15 @@ def format_track(r: dict) -> str:
         v = r["stages"][s]
         label = s[:-3].replace("engine_", "  engine ") if s.startswith("engine_") else s[:-3]
         lines.append(f"  {label:<18}{v['median']:8.2f}{v['p90']:8.2f}{v['min']:8.2f}")
+    if "baseline" in r:
+        lines.append(f"against the baseline ({r['baseline']['config']}), run in turn with it "
+                     f"(A: this config, B: the baseline; ratio: median over frames of A/B on the same frame):")
+        lines.append(f"  {'stage':<18}{'A median':>10}{'B median':>10}{'A/B':>8}")
+        for s in TRACK_STAGES:
+            ratio = r["paired"][s]["median_ratio"]
+            label = s[:-3].replace("engine_", "  engine ") if s.startswith("engine_") else s[:-3]
+            lines.append(f"  {label:<18}{r['stages'][s]['median']:10.2f}{r['baseline']['stages'][s]['median']:10.2f}"
+                         f"{'-' if ratio is None else f'{ratio:.3f}':>8}")
     med = r["stages"]["total_ms"]["median"]
     lines.append(f"frames per second: {r['fps']:.1f} overall (image reading and Python included, "
                  f"{r['elapsed_s']:.1f} s), {1e3 / med:.1f} from the median step latency {med:.2f} ms")
@@ -525,7 +555,7 @@ def format_track(r: dict) -> str:
 
 def run_track(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
-    r = bench_track(args.sequence, args.config, args.runs, args.frames, args.device)
+    r = bench_track(args.sequence, args.config, args.runs, args.frames, args.device, baseline=args.baseline)
     print(format_track(r))
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0
@@ -723,6 +753,9 @@ def register(sub) -> None:
     t.add_argument("--runs", type=int_at_least(1), default=3, help="passes over the sequence (default 3)")
     t.add_argument("--frames", type=int_at_least(1), help="the first N frames only (default: all)")
     t.add_argument("--device", help="Vulkan device name, or 'cpu' for the C++ reference (default: the config's)")
+    t.add_argument("--baseline", metavar="FILE",
+                   help="a second configuration (JSON, or 'defaults') run in turn with the first under the same "
+                        "load: prints both medians and the per-frame ratio for each stage")
     t.set_defaults(func=run_track)
 
     a = bs.add_parser("accuracy", help="the tracker's accuracy over a set of generated sequences",

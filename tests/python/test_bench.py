@@ -58,6 +58,21 @@ def test_bench_track_on_the_sample(sample_dir, capsys):
         assert field in out, f"'{field}' missing from:\n{out}"
 
 
+def test_bench_track_against_a_baseline_in_turn(sample_dir, tmp_path, capsys):
+    """Three times the grid's templates (9 x 9 against 5 x 5) take longer to match on the same frames, and
+    re-acquisition turned off takes next to nothing."""
+    wide = tmp_path / "wide.json"
+    wide.write_text(json.dumps({"grid": {"A": 4, "B": 4}, "reacquire": False}))
+    r = bench.bench_track(sample_dir, str(wide), runs=2, frames=3, baseline="defaults")
+    assert r["baseline"]["config"] == "defaults" and set(r["paired"]) == set(r["stages"])
+    assert r["paired"]["match_ms"]["median_ratio"] > 1.3, r["paired"]["match_ms"]
+    assert r["paired"]["reacquire_ms"]["median_ratio"] < 0.05, r["paired"]["reacquire_ms"]
+    rc, out, err = run(["track", "--sequence", sample_dir, "--runs", "1", "--frames", "2", "--config", str(wide),
+                        "--baseline", "defaults"], capsys)
+    assert rc == 0, err
+    assert "against the baseline (defaults)" in out and "A/B" in out, out
+
+
 def test_bench_accuracy_generates_tracks_and_reuses_its_set(tmp_path, capsys):
     cache = str(tmp_path / "set")
     rc, out, err = run(["accuracy", "--sequences", "2", "--frames", "4", "--seed", "7", "--cache", cache], capsys)
