@@ -451,7 +451,7 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
     accuracy (the last run's evaluation figures, None without ground truth).
 
     baseline: a second configuration ('defaults' or a file), run in turn with the first
-    (A, B, A, B, ...) so both see the same load; adds "baseline" (its stages) and
+    (A B, B A, A B, ...) so both see the same load; adds "baseline" (its stages) and
     "paired": per stage, the median over frames of A's time over B's on the same frame
     of the same round, and the ratio of the two medians.
     """
@@ -475,13 +475,17 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
         base_timings = []
         tmp = tempfile.mkdtemp(prefix="linktrack-bench-track-")
         try:
-            for _ in range(runs):
+            def run_baseline():
+                base_timings.extend(track_sequence(path, config=json.dumps(base_cfg), frames=(0, n), quiet=True)["timings"])
+
+            for k in range(runs):
+                if base_cfg is not None and k % 2:  # B first every second round: neither gains by going first
+                    run_baseline()
                 res = track_sequence(path, out_dir=tmp, config=json.dumps(cfg), frames=(0, n), quiet=True)
                 timings += res["timings"]
                 elapsed.append(res["elapsed_s"])
-                if base_cfg is not None:
-                    base_timings += track_sequence(path, config=json.dumps(base_cfg), frames=(0, n),
-                                                   quiet=True)["timings"]
+                if base_cfg is not None and not k % 2:
+                    run_baseline()
             accuracy = None
             if seq.ground_truth is not None:
                 ev = evaluate(seq, tmp, predicted_frames_only=True)
