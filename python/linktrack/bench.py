@@ -515,6 +515,11 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
     return out
 
 
+def _stage_label(stage: str) -> str:
+    """'match_ms' -> 'match', 'engine_upload_ms' -> '  engine upload' (indented under the stages)."""
+    return stage[:-3].replace("engine_", "  engine ") if stage.startswith("engine_") else stage[:-3]
+
+
 def format_track(r: dict) -> str:
     lines = [
         f"sequence: {r['sequence']} ({r['source']}), {r['frames']} frames x {r['runs']} runs, "
@@ -526,16 +531,14 @@ def format_track(r: dict) -> str:
     ]
     for s in TRACK_STAGES:
         v = r["stages"][s]
-        label = s[:-3].replace("engine_", "  engine ") if s.startswith("engine_") else s[:-3]
-        lines.append(f"  {label:<18}{v['median']:8.2f}{v['p90']:8.2f}{v['min']:8.2f}")
+        lines.append(f"  {_stage_label(s):<18}{v['median']:8.2f}{v['p90']:8.2f}{v['min']:8.2f}")
     if "baseline" in r:
         lines.append(f"against the baseline ({r['baseline']['config']}), run in turn with it "
                      f"(A: this config, B: the baseline; ratio: median over frames of A/B on the same frame):")
         lines.append(f"  {'stage':<18}{'A median':>10}{'B median':>10}{'A/B':>8}")
         for s in TRACK_STAGES:
             ratio = r["paired"][s]["median_ratio"]
-            label = s[:-3].replace("engine_", "  engine ") if s.startswith("engine_") else s[:-3]
-            lines.append(f"  {label:<18}{r['stages'][s]['median']:10.2f}{r['baseline']['stages'][s]['median']:10.2f}"
+            lines.append(f"  {_stage_label(s):<18}{r['stages'][s]['median']:10.2f}{r['baseline']['stages'][s]['median']:10.2f}"
                          f"{'-' if ratio is None else f'{ratio:.3f}':>8}")
     med = r["stages"]["total_ms"]["median"]
     lines.append(f"frames per second: {r['fps']:.1f} overall (image reading and Python included, "

@@ -157,8 +157,10 @@ struct TrackerConfig {
   // is searched every frame. Runs with alignment "chain" (it fits by it).
   // reacquire_descend: before that fit, each link below the swung one, from
   // the base outwards, takes the best of its own joint cone from its new
-  // parent, if it beats being carried along rigidly (a link swung back onto
-  // its edges still carries a subtree folded wrong, which loses the trial).
+  // parent that beats being carried along rigidly and does not lie on the
+  // other links' outlines (a link swung back onto its edges still carries a
+  // subtree folded wrong, which loses the trial; a template on another
+  // link's outline scores as well as on its own).
   bool reacquire = true;
   bool reacquire_descend = true;
   double reacquire_step_deg = 7.0;
@@ -245,10 +247,11 @@ class Tracker {
   // in `jumped` and `tracked`, and returns how many.
   int reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
                 std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped);
-  // The joint cone of each link with a hypothesis list in `cones`, scored in one engine call:
-  // per link, each hypothesis' score over the whole template size (see reacquire) and
-  // whether it keeps enough inliers; the median score (a sample outside the
-  // image counts as it) and the template size scores are taken over.
+  // The joint cones in `cones` (empty for links not searched), scored in one
+  // engine call. Per link: each hypothesis' score over the whole template
+  // size (a sample outside the image counts as the cone's median score,
+  // `outside`; `full` is the guess's template size) and whether it keeps
+  // enough inliers.
   struct ConeScores {
     std::vector<std::vector<double>> whole;
     std::vector<std::vector<char>> valid;
