@@ -30,9 +30,12 @@ EdgeParams with_directions(const TrackerConfig& c) {
   return p;
 }
 
+// The edge tangents, when the edge stage made them.
+const cv::Mat* edge_directions(const EdgeResult& edges) { return edges.direction.empty() ? nullptr : &edges.direction; }
+
 // The edge directions for the grid's oriented matching, when it is on.
 const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
-  return edges.direction.empty() || !c.oriented_grid ? nullptr : &edges.direction;
+  return c.oriented_grid ? edge_directions(edges) : nullptr;
 }
 
 // Re-aiming a link below a re-acquired one (TrackerConfig::reacquire_descend):
@@ -40,9 +43,6 @@ const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
 // another link's lies on that link's outline.
 constexpr int kOverlapPx = 2;
 constexpr double kMaxOverlap = 0.25;
-
-// The edge tangents, when the edge stage made them.
-const cv::Mat* edge_directions(const EdgeResult& edges) { return edges.direction.empty() ? nullptr : &edges.direction; }
 
 // Turns link l, and everything hanging from it, by the rotation that takes
 // its orientation to R_world_link, then closes the chain.
@@ -308,7 +308,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
   int moved = 0;
   for (int l : arm_.order()) {
     // A link that moved with its parent here was scored where it hung before: next frame.
-    if (hyps[l].empty() || jumped[l] || cones.whole[l].empty()) continue;
+    if (jumped[l] || cones.whole[l].empty()) continue;  // (empty: not searched, or nothing in view)
     const std::vector<double>& whole = cones.whole[l];
     const int count = static_cast<int>(hyps[l].size());
     int best = -1;

@@ -453,7 +453,7 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
     baseline: a second configuration ('defaults' or a file), run in turn with the first
     (A B, B A, A B, ...) so both see the same load; adds "baseline" (its stages) and
     "paired": per stage, the median over frames of A's time over B's on the same frame
-    of the same round, and the ratio of the two medians.
+    of the same round.
     """
     from .evaluation import evaluate
     from .tracking import track_sequence
@@ -509,9 +509,7 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
             for s in TRACK_STAGES:
                 a = np.array([t[s] for t in timings]), np.array([t[s] for t in base_timings])
                 both = (a[0] > 0) & (a[1] > 0)
-                out["paired"][s] = {
-                    "median_ratio": float(np.median(a[0][both] / a[1][both])) if both.any() else None,
-                    "ratio_of_medians": (float(np.median(a[0]) / np.median(a[1])) if np.median(a[1]) > 0 else None)}
+                out["paired"][s] = {"median_ratio": float(np.median(a[0][both] / a[1][both])) if both.any() else None}
     return out
 
 
