@@ -19,6 +19,27 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   return S;
 }
 
+// The edge pixel nearest to (u, v) along the unit normal n, within reach
+// pixels, whose tangent (direction image) has |t . n| <= max_dot; its centre in e.
+bool search_edge(const cv::Mat& edges, const cv::Mat& direction, double u, double v, const Eigen::Vector2d& n,
+                 double reach, double max_dot, Eigen::Vector2d& e) {
+  // Half-pixel steps, so that a diagonal edge one pixel thick is not stepped over.
+  for (double t = 0; t <= reach; t += 0.5) {
+    for (const double s : {t, -t}) {
+      const int x = static_cast<int>(std::floor(u + s * n.x() + 0.5)), y = static_cast<int>(std::floor(v + s * n.y() + 0.5));
+      if (x >= 0 && y >= 0 && x < edges.cols && y < edges.rows && edges.at<uint8_t>(y, x)) {
+        const cv::Vec2f tg = direction.at<cv::Vec2f>(y, x);
+        if (std::abs(tg[0] * n.x() + tg[1] * n.y()) <= max_dot) {
+          e = Eigen::Vector2d(x, y);
+          return true;
+        }
+      }
+      if (t == 0) break;  // one pixel at the start
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 std::vector<Pose> close_chain(const Arm& arm, const std::vector<Pose>& T) {
@@ -34,7 +55,8 @@ std::vector<Pose> close_chain(const Arm& arm, const std::vector<Pose>& T) {
 
 ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const Pose& T_world_cam,
                              const cv::Mat& D, std::vector<Pose>& T_world_link, const ChainAlignParams& params,
-                             const OcclusionImage* occlusion, double occlusion_margin_m) {
+                             const OcclusionImage* occlusion, double occlusion_margin_m, const cv::Mat* edges,
+                             const cv::Mat* direction) {
   const int n = arm.num_links();
   const Camera& cam = engine.camera();
   const double fx = cam.fx(), fy = cam.fy(), cx = cam.cx(), cy = cam.cy(), sk = cam.K()(0, 1);
@@ -84,6 +106,8 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   std::vector<double> lever(n);
   for (int l = 0; l < n; ++l) lever[l] = std::max(0.01, arm.links()[l].length());
 
+  const bool search = params.edge_search && edges && direction && !edges->empty() && !direction->empty();
+  const double max_dot = std::sin(params.search_deg * M_PI / 180.0);
   const int dim = 3 * n;
   Eigen::VectorXd total = Eigen::VectorXd::Zero(dim);  // rotations applied since the start
   for (int it = 0; it < params.iterations; ++it) {
@@ -118,14 +142,27 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
         const double u = fx * xc.x() * iz + sk * xc.y() * iz + cx, v = fy * xc.y() * iz + cy;
         double d;
         Eigen::Vector2d grad;
-        if (!detail::bilinear_distance(D, u, v, d, grad)) continue;
-        if (d >= params.inlier_px) {
+        if (search) {
+          // Residual: the signed distance along the normal to the edge found; its gradient -n.
+          if (!(u >= 0 && v >= 0 && u <= D.cols - 1 && v <= D.rows - 1)) continue;
+          const Eigen::Vector2d nrm = normals[l][pi].cast<double>();
+          Eigen::Vector2d e;
+          if (!search_edge(*edges, *direction, u, v, nrm, params.inlier_px, max_dot, e)) {
+            cost += params.inlier_px * params.inlier_px;
+            continue;
+          }
+          d = nrm.dot(e - Eigen::Vector2d(u, v));
+          grad = -nrm;
+        } else if (!detail::bilinear_distance(D, u, v, d, grad)) {
+          continue;
+        }
+        if (std::abs(d) >= params.inlier_px) {
           cost += params.inlier_px * params.inlier_px;
           continue;
         }
         const double q = 1.0 - (d / params.inlier_px) * (d / params.inlier_px);
         double w = q * q;
-        if (params.orientation_power > 0 && d > 1.0 && grad.norm() > 1e-6) {
+        if (!search && params.orientation_power > 0 && d > 1.0 && grad.norm() > 1e-6) {
           const double c = std::abs(normals[l][pi].cast<double>().dot(grad) / grad.norm());
           w *= std::pow(c, params.orientation_power);
         }

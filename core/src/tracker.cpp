@@ -26,7 +26,8 @@ Pose scale_motion(const Pose& D, double f) {
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
-  p.directions = c.oriented_grid || c.min_oriented_ratio > 0 || c.reacquire;
+  p.directions = c.oriented_grid || c.min_oriented_ratio > 0 || c.reacquire ||
+                 (c.alignment == "chain" && c.chain.edge_search);
   return p;
 }
 
@@ -330,7 +331,8 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     std::vector<Pose> trial = poses;
     swing(arm_, l, (T_world_cam * hyps[l][best]).linear(), trial);
     if (config_.reacquire_descend) descend(edges, T_world_cam, occ, l, trial);
-    align_chain(engine_, arm_, T_world_cam, edges.distance, trial, config_.chain, occ, config_.engine.occlusion_margin_m);
+    align_chain(engine_, arm_, T_world_cam, edges.distance, trial, config_.chain, occ, config_.engine.occlusion_margin_m,
+                &edges.edges, edge_directions(edges));
     // ... and the links it moves or hangs from must not lose by it (a link
     // swung onto its neighbour's edges takes them from the neighbour): the
     // sum over its parent and its subtree of each one's whole-size score, in
@@ -439,12 +441,12 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     for (int l = 0; l < n; ++l)
       if (tracked[l] && (config_.start_from_grid || out.recovered)) start[l].linear() = est[l].linear();
     ChainAlignResult fit = align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain, occ_ptr,
-                                       config_.engine.occlusion_margin_m);
+                                       config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
     if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts) {
       // Also from the last poses: an extrapolated error must not run away.
       std::vector<Pose> still = poses_;
       ChainAlignResult fit2 = align_chain(engine_, arm_, T_world_cam, edges.distance, still, config_.chain, occ_ptr,
-                                          config_.engine.occlusion_margin_m);
+                                          config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
       if (fit2.image_score < fit.image_score) start = still;
     }
     // A link stays tracked when it also sits well at the fitted pose.

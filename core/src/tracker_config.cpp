@@ -131,7 +131,9 @@ Fields config_fields(TrackerConfig& c) {
       .add("max_points", c.chain.max_points)
       .add("min_in_image", c.chain.min_in_image)
       .add("max_step_deg", c.chain.max_step_deg)
-      .add("orientation_power", c.chain.orientation_power);
+      .add("orientation_power", c.chain.orientation_power)
+      .add("edge_search", c.chain.edge_search)
+      .add("search_deg", c.chain.search_deg);
   Fields rig;
   rig.add("ring_radius_m", c.rig.ring_radius_m)
       .add("ring_height_m", c.rig.ring_height_m)
@@ -198,6 +200,8 @@ void validate(const TrackerConfig& c, const std::string& where) {
   if (c.engine.occlusion_downsample < 1 || c.engine.occlusion_downsample > kMaxOcclusionDownsample)
     throw FormatError(where + ".engine.occlusion_downsample: must be 1 to " + std::to_string(kMaxOcclusionDownsample) +
                       " (1: the camera's resolution)");
+  if (!(c.chain.search_deg > 0 && c.chain.search_deg <= 90))
+    throw FormatError(where + ".chain.search_deg: must be in (0, 90] degrees (90: any edge)");
   if (!(c.engine.orientation_deg > 0 && c.engine.orientation_deg <= 90))
     throw FormatError(where + ".engine.orientation_deg: must be in (0, 90] degrees (90: no orientation test)");
 }

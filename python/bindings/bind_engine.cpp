@@ -46,6 +46,24 @@ cv::Mat distance_from_numpy(const py::handle& obj, const Camera& cam, const std:
   return cv::Mat(cam.height(), cam.width(), CV_32F, const_cast<float*>(a.data())).clone();
 }
 
+// (H, W, 2) float32 unit tangents, as EdgeExtractor.process gives them.
+cv::Mat direction_from_numpy(const py::handle& obj, const cv::Mat& dist, const std::string& what) {
+  auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(obj);
+  if (!a || a.ndim() != 3 || a.shape(0) != dist.rows || a.shape(1) != dist.cols || a.shape(2) != 2)
+    throw FormatError(what + ": direction: expected float32 (" + std::to_string(dist.rows) + ", " +
+                      std::to_string(dist.cols) + ", 2), got shape " + (a ? shape_of(a) : "?"));
+  return cv::Mat(dist.rows, dist.cols, CV_32FC2, const_cast<float*>(a.data())).clone();
+}
+
+// (H, W) uint8, non-zero on edge pixels.
+cv::Mat edges_from_numpy(const py::handle& obj, const cv::Mat& dist, const std::string& what) {
+  auto a = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>::ensure(obj);
+  if (!a || a.ndim() != 2 || a.shape(0) != dist.rows || a.shape(1) != dist.cols)
+    throw FormatError(what + ": edges: expected uint8 (" + std::to_string(dist.rows) + ", " +
+                      std::to_string(dist.cols) + "), got shape " + (a ? shape_of(a) : "?"));
+  return cv::Mat(dist.rows, dist.cols, CV_8U, const_cast<uint8_t*>(a.data())).clone();
+}
+
 OcclusionImage occlusion_from_numpy(const py::object& depth, const py::object& label, const cv::Mat& dist,
                                     const std::string& what) {
   auto d = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(depth);
@@ -159,13 +177,7 @@ void bind_engine(py::module_& m) {
         const bool use_occ = !occ_depth.is_none() || !occ_label.is_none();
         if (use_occ) occ = occlusion_from_numpy(occ_depth, occ_label, dist, "TemplateEngine.score");
         cv::Mat dir;
-        if (!direction.is_none()) {
-          auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(direction);
-          if (!a || a.ndim() != 3 || a.shape(0) != dist.rows || a.shape(1) != dist.cols || a.shape(2) != 2)
-            throw FormatError("TemplateEngine.score: direction: expected float32 (" + std::to_string(dist.rows) +
-                              ", " + std::to_string(dist.cols) + ", 2), got shape " + (a ? shape_of(a) : "?"));
-          dir = cv::Mat(dist.rows, dist.cols, CV_32FC2, const_cast<float*>(a.data())).clone();
-        }
+        if (!direction.is_none()) dir = direction_from_numpy(direction, dist, "TemplateEngine.score");
         ScoreResult r;
         {
           py::gil_scoped_release release;
@@ -202,7 +214,8 @@ void bind_engine(py::module_& m) {
                           py::object poses, py::object occ_depth, py::object occ_label, int iterations,
                           int recontour_every, double inlier_px, double prior_px, double roll_prior_scale,
                           int max_points, double min_in_image, double max_step_deg, double orientation_power,
-                          double occlusion_margin_m) {
+                          double occlusion_margin_m, py::object edges, py::object direction, bool edge_search,
+                          double search_deg) {
     if (arm.num_links() != e.num_links())
       throw FormatError("align_chain: the arm has " + std::to_string(arm.num_links()) + " links, the engine " +
                         std::to_string(e.num_links()));
@@ -218,10 +231,14 @@ void bind_engine(py::module_& m) {
     p.iterations = iterations, p.recontour_every = recontour_every, p.inlier_px = inlier_px, p.prior_px = prior_px;
     p.roll_prior_scale = roll_prior_scale, p.max_points = max_points, p.min_in_image = min_in_image;
     p.max_step_deg = max_step_deg, p.orientation_power = orientation_power;
+    p.edge_search = edge_search, p.search_deg = search_deg;
+    if (!(search_deg > 0 && search_deg <= 90)) throw FormatError("align_chain: search_deg must be in (0, 90] degrees");
+    const cv::Mat E = edges.is_none() ? cv::Mat() : edges_from_numpy(edges, dist, "align_chain");
+    const cv::Mat dir = direction.is_none() ? cv::Mat() : direction_from_numpy(direction, dist, "align_chain");
     ChainAlignResult r;
     {
       py::gil_scoped_release release;
-      r = align_chain(e, arm, T_wc, dist, T, p, use_occ ? &occ : nullptr, occlusion_margin_m);
+      r = align_chain(e, arm, T_wc, dist, T, p, use_occ ? &occ : nullptr, occlusion_margin_m, &E, &dir);
     }
     py::dict d;
     d["poses"] = poses_to_numpy(T);
@@ -240,8 +257,12 @@ void bind_engine(py::module_& m) {
      py::arg("max_points") = ChainAlignParams{}.max_points, py::arg("min_in_image") = ChainAlignParams{}.min_in_image,
      py::arg("max_step_deg") = ChainAlignParams{}.max_step_deg,
      py::arg("orientation_power") = ChainAlignParams{}.orientation_power, py::arg("occlusion_margin_m") = 0.004,
+     py::arg("edges") = py::none(), py::arg("direction") = py::none(),
+     py::arg("edge_search") = ChainAlignParams{}.edge_search, py::arg("search_deg") = ChainAlignParams{}.search_deg,
      "The chain fit (between steps 12 and 13): every link's rotation about its proximal joint fitted to the "
-     "distance image together. poses: (n, 4, 4) T_world_link, the start. Returns dict: poses (the fit), "
+     "image's edges together: with edges and direction (EdgeExtractor.process with directions=True) and "
+     "edge_search, to the edges found along each sample's normal; else down the distance image. "
+     "poses: (n, 4, 4) T_world_link, the start. Returns dict: poses (the fit), "
      "iterations, cost_before, cost_after, used (links that pulled), link_scores (mean truncated distance, px), "
      "image_score.");
 }

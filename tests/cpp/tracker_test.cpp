@@ -43,6 +43,8 @@ TrackerConfig changed_config() {
   c.reacquire_confirm_in_image = 0.8;
   c.reacquire_check_every = 3;
   c.chain.iterations = 4;
+  c.chain.edge_search = false;
+  c.chain.search_deg = 25.0;
   c.align.prior_px = 0.5;
   c.refine.joint_limits = false;
   c.refine.alpha = 2.5;
@@ -74,6 +76,8 @@ TEST(TrackerConfig, JsonRoundTripKeepsEveryField) {
   EXPECT_DOUBLE_EQ(back.engine.contour.spacing_px, 2.25);
   EXPECT_DOUBLE_EQ(back.lost_after_s, 0.25);
   EXPECT_DOUBLE_EQ(back.rig.pitch_max_deg, 60.0);
+  EXPECT_FALSE(back.chain.edge_search);
+  EXPECT_DOUBLE_EQ(back.chain.search_deg, 25.0);
 }
 
 TEST(TrackerConfig, MissingKeysKeepTheirDefaults) {
@@ -128,6 +132,8 @@ TEST(TrackerConfig, BadValuesAndFilesAreErrors) {
                    "c.oriented_min_width_px");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"engine": {"occlusion_downsample": 0}})", "c"), FormatError,
                    "c.engine.occlusion_downsample");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"chain": {"search_deg": 0}})", "c"), FormatError,
+                   "c.chain.search_deg");
   EXPECT_THROW_MSG(TrackerConfig::from_json("{\"grid\": ", "c"), FormatError, "c: not valid JSON");
   test::TempDir dir;
   EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("absent.json")), FileError, "absent.json");

@@ -254,8 +254,9 @@ def test_a_link_started_off_its_edges_is_found_again(loop_seq):
 def test_a_link_found_again_re_aims_what_hangs_from_it(loop_seq):
     """Link 3 starts 30 degrees off and link 4 a further 40 degrees, folded against it. Swinging link 3
     back carries link 4 folded, and that trial loses; with reacquire_descend link 4 takes the best of
-    its own cone from the swung link 3 first. Measured (frames 0-6): link 4 14.9, 5.6, then 2.5-3.5 mm
-    with it; 33-44 mm for seven frames without it."""
+    its own cone from the swung link 3 first. Measured (frames 0-6, with the chain fit's edge search):
+    link 4 26.5, then 2.2-3.2 mm with it; 34-39 mm for four frames without it (then 8.1, 2.7, 2.3 mm;
+    before the edge search it stayed 33-44 mm off for all seven)."""
     seq = linktrack.Sequence.open(loop_seq)
     start = _swung(seq, 4, -40.0, _swung(seq, 3, -30.0))
     errors = {}
@@ -267,7 +268,7 @@ def test_a_link_found_again_re_aims_what_hangs_from_it(loop_seq):
     print("links 3, 4 error (mm), descending:", np.round(errors[True][:, 3:5].T, 1))
     print("without:", np.round(errors[False][:, 3:5].T, 1))
     assert errors[True][2:, 3:5].max() < 8.0, errors[True][:, 3:5]
-    assert errors[False][1:, 4].min() > 2 * errors[True][2:, 4].max(), errors[False][:, 4]
+    assert errors[False][1:4, 4].min() > 5 * errors[True][1:4, 4].max(), errors[False][:, 4]
 
 
 # --------------------------------------------------------------------------
@@ -529,6 +530,76 @@ def test_align_chain_brings_a_swung_link_back(loop_seq):
         linktrack.align_chain(engine, arm, T_wc, distance, start[:, :3])
     with pytest.raises(linktrack.Error, match="align_chain: distance_image"):
         linktrack.align_chain(engine, arm, T_wc, distance[:10], start)
+
+
+def test_align_chain_edge_search_passes_edges_that_cross_the_contour(tmp_path):
+    """Two plain tubes hanging in front of the camera, drawn dark on light, with strokes 10-14 px
+    long across the lower tube's two sides, every 3 rows, out from each side and into the tube:
+    any pixel off the outline is within 1.5 px of an edge that runs across it. From the lower tube
+    swung 5 degrees (its tip 7.7 mm off), the distance-image fit stays where it starts (7.8 and 7.2
+    mm: the strokes' pulls run along the contour, and the orientation check weights them down); the
+    edge search passes the strokes along each sample's normal and comes back to the outline (1.7
+    and 0.1 mm; from the truth itself 0.5 mm, the distance image's 1.0 mm). Over three other stroke
+    draws: 7.1-9.8 mm against 0.7-1.4 mm."""
+    from scipy.spatial import ConvexHull
+    from skimage.draw import polygon
+    arm = linktrack.Arm.from_json(linktrack.make_snake_arm(str(tmp_path / "arm"), n_links=2, housing=False,
+                                                           fork=False, flange_diameter=0.031))
+    W, H = 640, 480
+    cam = linktrack.Camera(np.array([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]]), width=W, height=H)
+
+    def hanging(swing_deg):
+        """Both links along +z from the mount, the second swung about its joint (about world y)."""
+        poses, joint = [], np.asarray(arm.base_world)
+        for k, link in enumerate(arm.links):
+            a = np.radians(swing_deg if k == 1 else 0.0)
+            T = np.eye(4)
+            T[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
+            T[:3, 3] = joint - T[:3, :3] @ np.asarray(link.proximal)
+            poses.append(T)
+            joint = T[:3, :3] @ np.asarray(link.distal) + T[:3, 3]
+        return np.stack(poses)
+
+    truth = hanging(0.0)
+    T_wc = np.eye(4)
+    T_wc[:3, :3] = np.column_stack([[1, 0, 0], [0, 0, 1], [0, -1, 0]])  # looking along -y, image down = +z
+    T_wc[:3, 3] = [0, 0.35, truth[1][2, 3] - 0.03]
+    T_cw = np.linalg.inv(T_wc)
+    engine = linktrack.TemplateEngine(arm, cam, device="cpu")
+    img = np.full((H, W), 200, np.uint8)
+    for k in range(2):
+        px = engine.template(k, T_cw @ truth[k])["px"]
+        hull = px[ConvexHull(px).vertices]
+        img[polygon(hull[:, 1] + 0.5, hull[:, 0] + 0.5, img.shape)] = 70
+    px = engine.template(1, T_cw @ truth[1])["px"]
+    left, right = px[:, 0].min(), px[:, 0].max()
+    rng = np.random.default_rng(0)
+    for y in range(int(px[:, 1].min()) + 6, int(px[:, 1].max()) - 6, 3):
+        for side in (left, right):
+            for sign in (1, -1):  # out of the tube and into it
+                x0, x1 = sorted((side, side + sign * (12 + rng.uniform(-2, 2))))
+                run = img[y, int(round(x0)):int(round(x1)) + 1]
+                run[:] = np.where(run > 128, 70, 200)
+    e = linktrack.EdgeExtractor(cam, directions=True).process(np.repeat(img[..., None], 3, axis=2))
+
+    def tip_mm(poses):
+        link = arm.links[1]
+        return 1000 * np.linalg.norm(poses[1][:3, :3] @ link.distal + poses[1][:3, 3]
+                                     - truth[1][:3, :3] @ link.distal - truth[1][:3, 3])
+
+    def fit(start, search):
+        return tip_mm(linktrack.align_chain(engine, arm, T_wc, e["distance"], start, edges=e["edges"],
+                                            direction=e["direction"], edge_search=search)["poses"])
+
+    for swing in (5.0, -5.0):
+        start = hanging(swing)
+        assert tip_mm(start) > 7
+        plain, searched = fit(start, False), fit(start, True)
+        assert plain > 6 and searched < 2.5, (swing, plain, searched)
+    assert fit(truth, True) < 1.5 and fit(truth, False) < 1.5
+    # Without the edge and direction images the search has nothing to look in: the distance image's fit.
+    assert tip_mm(linktrack.align_chain(engine, arm, T_wc, e["distance"], hanging(5.0), edge_search=True)["poses"]) \
+        == pytest.approx(fit(hanging(5.0), False))
 
 
 def test_reset_checks_the_poses(small_seq):
