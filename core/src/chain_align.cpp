@@ -7,6 +7,7 @@
 #include <opencv2/core/utility.hpp>
 
 #include "distance_lookup.h"
+#include "linktrack/error.h"
 
 namespace linktrack {
 
@@ -107,6 +108,9 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   for (int l = 0; l < n; ++l) lever[l] = std::max(0.01, arm.links()[l].length());
 
   const bool search = params.edge_search && edges && direction && !edges->empty() && !direction->empty();
+  if (search && (edges->size() != D.size() || edges->type() != CV_8U || direction->size() != D.size() ||
+                 direction->type() != CV_32FC2))
+    throw FormatError("align_chain: the edge search needs CV_8U edges and CV_32FC2 directions of the distance image's size");
   const double max_dot = std::sin(params.search_deg * M_PI / 180.0);
   const int dim = 3 * n;
   Eigen::VectorXd total = Eigen::VectorXd::Zero(dim);  // rotations applied since the start
