@@ -182,6 +182,12 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
   }
 }
 
+ChainAlignResult Tracker::fit_chain(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                                    std::vector<Pose>& poses) const {
+  return align_chain(engine_, arm_, T_world_cam, edges.distance, poses, config_.chain, occ,
+                     config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
+}
+
 std::vector<Pose> Tracker::joint_cone(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const {
   const int parent = arm_.parent_link(l);
   const int joint = arm_.parent_joint(l);
@@ -331,8 +337,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     std::vector<Pose> trial = poses;
     swing(arm_, l, (T_world_cam * hyps[l][best]).linear(), trial);
     if (config_.reacquire_descend) descend(edges, T_world_cam, occ, l, trial);
-    align_chain(engine_, arm_, T_world_cam, edges.distance, trial, config_.chain, occ, config_.engine.occlusion_margin_m,
-                &edges.edges, edge_directions(edges));
+    fit_chain(edges, T_world_cam, occ, trial);
     // ... and the links it moves or hangs from must not lose by it (a link
     // swung onto its neighbour's edges takes them from the neighbour): the
     // sum over its parent and its subtree of each one's whole-size score, in
@@ -440,13 +445,11 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     std::vector<Pose> start = predicted;
     for (int l = 0; l < n; ++l)
       if (tracked[l] && (config_.start_from_grid || out.recovered)) start[l].linear() = est[l].linear();
-    ChainAlignResult fit = align_chain(engine_, arm_, T_world_cam, edges.distance, start, config_.chain, occ_ptr,
-                                       config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
+    ChainAlignResult fit = fit_chain(edges, T_world_cam, occ_ptr, start);
     if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts) {
       // Also from the last poses: an extrapolated error must not run away.
       std::vector<Pose> still = poses_;
-      ChainAlignResult fit2 = align_chain(engine_, arm_, T_world_cam, edges.distance, still, config_.chain, occ_ptr,
-                                          config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
+      ChainAlignResult fit2 = fit_chain(edges, T_world_cam, occ_ptr, still);
       if (fit2.image_score < fit.image_score) start = still;
     }
     // A link stays tracked when it also sits well at the fitted pose.

@@ -591,15 +591,16 @@ def test_align_chain_edge_search_passes_edges_that_cross_the_contour(tmp_path):
         return tip_mm(linktrack.align_chain(engine, arm, T_wc, e["distance"], start, edges=e["edges"],
                                             direction=e["direction"], edge_search=search)["poses"])
 
+    plain = {}
     for swing in (5.0, -5.0):
         start = hanging(swing)
         assert tip_mm(start) > 7
-        plain, searched = fit(start, False), fit(start, True)
-        assert plain > 6 and searched < 2.5, (swing, plain, searched)
+        plain[swing], searched = fit(start, False), fit(start, True)
+        assert plain[swing] > 6 and searched < 2.5, (swing, plain[swing], searched)
     assert fit(truth, True) < 1.5 and fit(truth, False) < 1.5
     # Without the edge and direction images the search has nothing to look in: the distance image's fit.
     assert tip_mm(linktrack.align_chain(engine, arm, T_wc, e["distance"], hanging(5.0), edge_search=True)["poses"]) \
-        == pytest.approx(fit(hanging(5.0), False))
+        == pytest.approx(plain[5.0])
 
 
 def test_reset_checks_the_poses(small_seq):

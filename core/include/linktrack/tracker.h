@@ -268,6 +268,9 @@ class Tracker {
     bool covers(const std::vector<ContourSample>& tmpl) const;
   };
   OutlineMask outlines_beside(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const;
+  // The chain fit of `poses` on this frame's edges, with the configuration's parameters.
+  ChainAlignResult fit_chain(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
+                             std::vector<Pose>& poses) const;
   // reacquire_descend: the links below l re-aimed in turn, from the base outwards.
   void descend(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ, int l,
                std::vector<Pose>& poses);
