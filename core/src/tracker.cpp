@@ -340,10 +340,14 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     fit_chain(edges, T_world_cam, occ, trial);
     // ... and the links it moves or hangs from must not lose by it (a link
     // swung onto its neighbour's edges takes them from the neighbour): the
-    // sum over its parent and its subtree of each one's whole-size score, in
-    // the units of link l's (times its size).
+    // sum over its parent and its subtree of each one's whole-size mean
+    // score, weighed by its template's size at the guess, in the units of
+    // link l's. The weights are the guess's for both poses: a link's sample
+    // count grows with its projected size, and a subtree swung nearer the
+    // camera, out of the image, would lose by its samples' number alone.
     std::vector<int> affected = arm_.subtree(l);
     affected.push_back(arm_.parent_link(l));
+    std::vector<double> weight;
     // Each template is made once and scored both ways; link l's also says
     // whether it could be confirmed there.
     struct Fit {
@@ -351,21 +355,29 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
       bool confirmable = false;
     };
     auto fitted = [&](const std::vector<Pose>& P) {
+      const bool at_guess = weight.empty();
       Fit f;
-      for (int k : affected) {
+      for (size_t i = 0; i < affected.size(); ++i) {
+        const int k = affected[i];
         const auto tmpl = engine_.make_template(k, T_cam_world * P[k]);
         const double size = static_cast<double>(tmpl.size());
+        if (at_guess) weight.push_back(size);
+        if (k == l) f.confirmable = confirmable(tmpl);
+        if (size == 0) {
+          f.oriented += outside * weight[i];
+          f.plain += config_.engine.inlier_px * weight[i];
+          continue;
+        }
         const ChamferScore o = chamfer(tmpl, edges, true), p = chamfer(tmpl, edges, false);
         const double in_o = std::min<double>(o.count, size), in_p = std::min<double>(p.count, size);
-        f.oriented += o.score * in_o + outside * (size - in_o);
-        f.plain += p.score * in_p + config_.engine.inlier_px * (size - in_p);
-        if (k == l) f.confirmable = confirmable(tmpl);
+        f.oriented += (o.score * in_o + outside * (size - in_o)) / size * weight[i];
+        f.plain += (p.score * in_p + config_.engine.inlier_px * (size - in_p)) / size * weight[i];
       }
       f.oriented /= full;
       f.plain /= full;
       return f;
     };
-    const Fit at_trial = fitted(trial), at_guess = fitted(poses);
+    const Fit at_guess = fitted(poses), at_trial = fitted(trial);
     // A confirmed link (a check-up) is moved only when the plain score agrees:
     // at 320x240 the ring edges beside a tube's silhouette fail the
     // orientation test at its true pose too, and a sound link was swung away.
