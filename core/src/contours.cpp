@@ -107,6 +107,12 @@ ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const 
   return r;
 }
 
+double whole_size_score(const ChamferScore& s, size_t size, double outside, double weight) {
+  if (size == 0) return outside * weight;
+  const double n = static_cast<double>(size), in = std::min<double>(s.count, n);
+  return (s.score * in + outside * (n - in)) / n * weight;
+}
+
 int samples_inside(const std::vector<ContourSample>& samples, int width, int height) {
   int inside = 0;
   for (const auto& s : samples)

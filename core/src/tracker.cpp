@@ -228,8 +228,7 @@ Tracker::ConeScores Tracker::score_cones(const EdgeResult& edges, const Occlusio
     out.valid[l].resize(count);
     for (int h = 0; h < count; ++h) {
       const size_t k = row + h;
-      const double in = std::min<double>(r.samples[k], full);
-      out.whole[l][h] = (r.score[k] * in + outside * (full - in)) / full;
+      out.whole[l][h] = whole_size_score({r.score[k], r.inliers[k], r.samples[k]}, static_cast<size_t>(full), outside, 1.0);
       out.valid[l][h] = r.inliers[k] >= config_.engine.min_inliers && r.inliers[k] >= config_.min_inlier_ratio * r.samples[k];
     }
   }
@@ -340,11 +339,10 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     fit_chain(edges, T_world_cam, occ, trial);
     // ... and the links it moves or hangs from must not lose by it (a link
     // swung onto its neighbour's edges takes them from the neighbour): the
-    // sum over its parent and its subtree of each one's whole-size mean
-    // score, weighed by its template's size at the guess, in the units of
-    // link l's. The weights are the guess's for both poses: a link's sample
-    // count grows with its projected size, and a subtree swung nearer the
-    // camera, out of the image, would lose by its samples' number alone.
+    // sum over its parent and its subtree of each one's whole-size score,
+    // in the units of link l's. Each link weighs its template's size at the
+    // guess at both poses: weighed by its own, a subtree swung nearer the
+    // camera out of the image lost by its sample count alone.
     std::vector<int> affected = arm_.subtree(l);
     affected.push_back(arm_.parent_link(l));
     std::vector<double> weight;
@@ -360,18 +358,11 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
       for (size_t i = 0; i < affected.size(); ++i) {
         const int k = affected[i];
         const auto tmpl = engine_.make_template(k, T_cam_world * P[k]);
-        const double size = static_cast<double>(tmpl.size());
-        if (at_guess) weight.push_back(size);
+        if (at_guess) weight.push_back(static_cast<double>(tmpl.size()));
         if (k == l) f.confirmable = confirmable(tmpl);
-        if (size == 0) {
-          f.oriented += outside * weight[i];
-          f.plain += config_.engine.inlier_px * weight[i];
-          continue;
-        }
         const ChamferScore o = chamfer(tmpl, edges, true), p = chamfer(tmpl, edges, false);
-        const double in_o = std::min<double>(o.count, size), in_p = std::min<double>(p.count, size);
-        f.oriented += (o.score * in_o + outside * (size - in_o)) / size * weight[i];
-        f.plain += (p.score * in_p + config_.engine.inlier_px * (size - in_p)) / size * weight[i];
+        f.oriented += whole_size_score(o, tmpl.size(), outside, weight[i]);
+        f.plain += whole_size_score(p, tmpl.size(), config_.engine.inlier_px, weight[i]);
       }
       f.oriented /= full;
       f.plain /= full;

@@ -273,6 +273,43 @@ TEST(Engine, OutsideTheImageKeepsNoInliersAndAnEmptyListSkipsItsLink) {
   }
 }
 
+// Comparing a link at two poses by its whole-size score: samples outside the
+// image count `outside`, and the weight, not the pose's own sample count,
+// says how much the link weighs, so a link out of the image weighs the same
+// whether it projects to few samples or to many.
+TEST(Chamfer, WholeSizeScoreWeighsALinkByItsWeightNotItsSampleCount) {
+  std::mt19937 rng(test::test_seed());
+  Arm arm = test::random_arm(rng, 1);
+  Camera cam = test::test_camera();
+  cv::Mat two(cam.height(), cam.width(), CV_32F, cv::Scalar(2.f));
+  TemplateEngine engine(arm, cam, {}, "cpu");
+  Pose far_off = Pose::Identity(), near_off = Pose::Identity(), seen = Pose::Identity(), edge = Pose::Identity();
+  far_off.translation() = Eigen::Vector3d(-2.0, 0, 1.0);   // left of the image, small
+  near_off.translation() = Eigen::Vector3d(-1.0, 0, 0.3);  // left of the image, large
+  seen.translation() = Eigen::Vector3d(0, 0, 0.5);
+  const auto small = engine.make_template(0, far_off), large = engine.make_template(0, near_off);
+  ASSERT_GT(large.size(), 2 * small.size());
+  const double outside = 5.0, weight = 100.0;
+  for (const auto* t : {&small, &large}) {
+    const ChamferScore s = truncated_chamfer(*t, two, 8.0);
+    EXPECT_EQ(s.count, 0);
+    EXPECT_DOUBLE_EQ(whole_size_score(s, t->size(), outside, weight), outside * weight);
+  }
+  const auto in_view = engine.make_template(0, seen);
+  const ChamferScore s = truncated_chamfer(in_view, two, 8.0);
+  ASSERT_EQ(s.count, static_cast<int>(in_view.size()));
+  EXPECT_DOUBLE_EQ(whole_size_score(s, in_view.size(), outside, weight), 2.0 * weight);
+  // Part in view: the mean over the whole template, scaled to the weight.
+  edge.translation() = Eigen::Vector3d(cam.cx() * 0.5 / cam.fx(), 0, 0.5);  // the centre on the right border
+  const auto part = engine.make_template(0, edge);
+  const ChamferScore p = truncated_chamfer(part, two, 8.0);
+  ASSERT_GT(p.count, 0);
+  ASSERT_LT(p.count, static_cast<int>(part.size()));
+  const double in = p.count, n = static_cast<double>(part.size());
+  EXPECT_NEAR(whole_size_score(p, part.size(), outside, weight), (2.0 * in + outside * (n - in)) / n * weight, 1e-9);
+  EXPECT_DOUBLE_EQ(whole_size_score(p, 0, outside, weight), outside * weight);  // no template: all outside
+}
+
 // The device kernel against the C++ reference, on fresh random meshes,
 // hypotheses and distance images. Budget: samples whose pixel or inlier
 // decision sits on a rounding boundary may differ (float division and sqrt

@@ -161,6 +161,12 @@ struct ChamferScore {
 };
 ChamferScore truncated_chamfer(const std::vector<ContourSample>& samples, const cv::Mat& distance, double inlier_px,
                                const cv::Mat* direction = nullptr, float orientation_cos2 = 0.f);
+// A template's score over its whole size, to compare a link at poses where
+// it projects to different sample counts: the mean over its `size` samples,
+// those not scored (outside the image) counting `outside`, times `weight`,
+// the sample count that stands for the link at every pose compared. A link
+// out of the image thus weighs outside * weight wherever it hangs.
+double whole_size_score(const ChamferScore& s, size_t size, double outside, double weight);
 // How many samples fall on a pixel of a width x height image.
 int samples_inside(const std::vector<ContourSample>& samples, int width, int height);
 
