@@ -213,7 +213,11 @@ Tracker::ConeScores Tracker::score_cones(const EdgeResult& edges, const Occlusio
     // (the guess's template size standing for every hypothesis'): a sample
     // outside counts as the cone's median score, the score of the texture
     // here, so a sliver at the border wins nothing by its few good samples
-    // and a link half out of the image loses nothing either.
+    // and a link half out of the image loses nothing either. A template
+    // smaller than the guess's (a link seen end-on) is thus drawn towards
+    // the median: the mean of fewer samples is noisier, and scored over
+    // their own sizes such templates won cones of 60-200 by chance (-0.6
+    // points over 64 generated sequences).
     const size_t row = static_cast<size_t>(l) * r.num_hypotheses;
     const double full = std::max(1.0, static_cast<double>(engine_.make_template(l, cones[l][0]).size()));
     std::vector<float> scored;
