@@ -214,13 +214,14 @@ def test_whole_loop_beats_the_constant_baseline(loop_seq, loop_run):
 # --------------------------------------------------------------------------
 # Re-acquisition
 
-def _swung(seq, link: int, angle_deg: float, poses=None) -> np.ndarray:
+def _swung(seq, link: int, angle_deg: float, poses=None, camera_axis=(0.0, 0.0, 1.0)) -> np.ndarray:
     """The initial poses (or `poses`) with `link` and everything below it turned by angle_deg about its
-    proximal joint (about the camera's optical axis at frame 0, so the swing shows in the image)."""
+    proximal joint, about an axis of the camera at frame 0 (by default its optical axis, so the swing
+    shows in the image)."""
     names = seq.arm.link_names
     poses = np.array([seq.initial_poses[n] for n in names]) if poses is None else poses.copy()
     T_wc = seq.camera_poses[0]
-    axis = T_wc[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    axis = T_wc[:3, :3] @ np.asarray(camera_axis, float)
     a = np.radians(angle_deg)
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
@@ -269,6 +270,31 @@ def test_a_link_found_again_re_aims_what_hangs_from_it(loop_seq):
     print("without:", np.round(errors[False][:, 3:5].T, 1))
     assert errors[True][2:, 3:5].max() < 8.0, errors[True][:, 3:5]
     assert errors[False][1:4, 4].min() > 5 * errors[True][1:4, 4].max(), errors[False][:, 4]
+
+
+def test_a_link_found_again_is_not_held_back_by_what_hangs_out_of_the_image(loop_seq):
+    """The loop sequence seen through the top 300 rows only: links 0-2 in the image, link 3 partly,
+    links 4-7 below it. Link 2 and what hangs from it start 30 degrees off about the camera's x axis,
+    so the subtree, out of the image, hangs farther from the camera than it does at the truth.
+    Re-acquisition's trial weighs each link by its template's size at the guess; weighed by its own
+    size, the subtree's out-of-view samples, more at the truth, made the trial lose. Measured: link 2
+    at 1.2 mm at frame 0 (1.2-4.2 mm over crops of 260-340 rows), at most 1.9 mm over frames 0-3; with
+    each link weighed by its own size 13.8 mm at frame 0 (9.1-13.8 mm over those crops) and 4.4-11.3 mm
+    after. Through the whole image, where nothing hangs out of view, both gave the same poses."""
+    seq = linktrack.Sequence.open(loop_seq)
+    rows = 300
+    camera = linktrack.Camera(seq.camera.K, list(seq.camera.dist), seq.camera.width, rows)
+    start = _swung(seq, 2, 30.0, camera_axis=(1.0, 0.0, 0.0))
+    assert _link_errors_mm(seq, start, 0)[2] > 20.0, "the swing should start link 2 well off"
+    tracker = linktrack.Tracker(seq.arm, camera)
+    tracker.reset(start, 0, seq.fps)
+    errors = []
+    for f in range(4):
+        s = tracker.step(np.ascontiguousarray(seq.image(f)[:rows]), seq.camera_poses[f])
+        errors.append(_link_errors_mm(seq, s["poses"], f)[2])
+    print("link 2 error (mm), frames 0-3:", np.round(errors, 1))
+    assert errors[0] < 6.0, errors
+    assert max(errors) < 8.0, errors
 
 
 # --------------------------------------------------------------------------
