@@ -107,6 +107,8 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
   std::vector<double> lever(n);
   for (int l = 0; l < n; ++l) lever[l] = std::max(0.01, arm.links()[l].length());
 
+  if (!(params.search_deg > 0 && params.search_deg <= 90))
+    throw FormatError("align_chain: search_deg must be in (0, 90] degrees");
   const bool search = params.edge_search && edges && direction && !edges->empty() && !direction->empty();
   if (search && (edges->size() != D.size() || edges->type() != CV_8U || direction->size() != D.size() ||
                  direction->type() != CV_32FC2))

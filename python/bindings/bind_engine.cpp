@@ -232,7 +232,6 @@ void bind_engine(py::module_& m) {
     p.roll_prior_scale = roll_prior_scale, p.max_points = max_points, p.min_in_image = min_in_image;
     p.max_step_deg = max_step_deg, p.orientation_power = orientation_power;
     p.edge_search = edge_search, p.search_deg = search_deg;
-    if (!(search_deg > 0 && search_deg <= 90)) throw FormatError("align_chain: search_deg must be in (0, 90] degrees");
     const cv::Mat E = edges.is_none() ? cv::Mat() : edges_from_numpy(edges, dist, "align_chain");
     const cv::Mat dir = direction.is_none() ? cv::Mat() : direction_from_numpy(direction, dist, "align_chain");
     ChainAlignResult r;

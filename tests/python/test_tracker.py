@@ -556,6 +556,8 @@ def test_align_chain_brings_a_swung_link_back(loop_seq):
         linktrack.align_chain(engine, arm, T_wc, distance, start[:, :3])
     with pytest.raises(linktrack.Error, match="align_chain: distance_image"):
         linktrack.align_chain(engine, arm, T_wc, distance[:10], start)
+    with pytest.raises(linktrack.Error, match=r"align_chain: search_deg must be in \(0, 90\]"):
+        linktrack.align_chain(engine, arm, T_wc, distance, start, search_deg=0.0)
 
 
 def test_align_chain_edge_search_passes_edges_that_cross_the_contour(tmp_path):
