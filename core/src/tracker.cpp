@@ -349,15 +349,14 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     // camera out of the image lost by its sample count alone.
     std::vector<int> affected = arm_.subtree(l);
     affected.push_back(arm_.parent_link(l));
-    std::vector<double> weight;
+    std::vector<double> weight;  // filled by the guess's pass
     // Each template is made once and scored both ways; link l's also says
     // whether it could be confirmed there.
     struct Fit {
       double oriented = 0, plain = 0;
       bool confirmable = false;
     };
-    auto fitted = [&](const std::vector<Pose>& P) {
-      const bool at_guess = weight.empty();
+    auto fitted = [&](const std::vector<Pose>& P, bool at_guess) {
       Fit f;
       for (size_t i = 0; i < affected.size(); ++i) {
         const int k = affected[i];
@@ -372,7 +371,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
       f.plain /= full;
       return f;
     };
-    const Fit at_guess = fitted(poses), at_trial = fitted(trial);
+    const Fit at_guess = fitted(poses, true), at_trial = fitted(trial, false);
     // A confirmed link (a check-up) is moved only when the plain score agrees:
     // at 320x240 the ring edges beside a tube's silhouette fail the
     // orientation test at its true pose too, and a sound link was swung away.
