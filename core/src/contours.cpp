@@ -80,8 +80,7 @@ PoseF pose_to_float(const Pose& T) {
 std::vector<ContourSample> make_template(const ContourTable& table, const Pose& T_cam_link, const Camera& camera,
                                          const ContourParams& params) {
   std::vector<ContourSample> out;
-  out.reserve(512);  // most links' templates: a few hundred samples, so no regrowth
-  thread_local ContourScratch scratch;  // its bit sets, reused (a template is made ~100 times a frame)
+  ContourScratch scratch;
   sample_contours(table, pose_to_float(T_cam_link), pinhole_of(camera), static_cast<float>(params.spacing_px),
                   static_cast<float>(params.near_m), scratch, [](float, float, float, float, float) {}, &out);
   return out;
