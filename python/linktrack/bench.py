@@ -580,12 +580,14 @@ def _accuracy_specs(sequences: int, seed: int) -> list[dict]:
              "seed": seed + i} for i in range(sequences)]
 
 
-def _track_and_evaluate(path: str, cfg: str) -> tuple[dict, dict]:
-    """Tracks one sequence with a configuration (JSON text): the tracking result and its overall figures."""
+def _track_and_evaluate(path: str, cfg: str) -> tuple[dict, dict, dict]:
+    """Tracks one sequence with a configuration (JSON text): the tracking result, its overall figures
+    and its per-frame ones (per link, as evaluate_poses gives them)."""
     from .evaluation import evaluate_poses
     from .tracking import track_sequence
     r = track_sequence(path, config=cfg, quiet=True)
-    return r, evaluate_poses(r["sequence"], r["poses"], r["states"])["overall"]
+    ev = evaluate_poses(r["sequence"], r["poses"], r["states"])
+    return r, ev["overall"], ev["per_frame"]
 
 
 def _configs(config: str | None, baseline: str | None) -> tuple[str, str | None]:
@@ -633,7 +635,7 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
             path = os.path.join(root, name)
             if not os.path.isfile(os.path.join(path, "sequence.json")):
                 synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
-            r, o = _track_and_evaluate(path, cfg)
+            r, o, _ = _track_and_evaluate(path, cfg)
             row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
                        out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
                        step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
@@ -698,7 +700,7 @@ def run_accuracy(args: argparse.Namespace) -> int:
 
 
 def run_spread(args: argparse.Namespace) -> int:
-    from .spread import bench_spread
+    from .spread import bench_spread, failing_link_frames
     t0 = time.perf_counter()
     with sequence_source(args.sequence, 30) as (path, source):
         print(f"{path} ({source}): {args.runs} runs, meshes scaled by f and their scale by 1/f "
@@ -714,6 +716,10 @@ def run_spread(args: argparse.Namespace) -> int:
     print("-" * len(head))
     sd = "" if r["std"] is None else f", sd {100 * r['std']:.1f}"
     print(f"in-view success: mean {100 * r['mean']:.1f}%{sd}, range {_pct(r['min'])} - {_pct(r['max'])}")
+    # Where the runs fail alike: what a change must fix, rather than what a run drew.
+    common = failing_link_frames(r["failures"], args.runs, (args.runs + 1) // 2)
+    print("in-view link-frames failing in at least half of the runs:" + ("".join(f"\n  {c}" for c in common)
+                                                                          if common else " none"))
     p = r.get("paired")
     if p:
         sd = "" if p["std"] is None else f" (sd {100 * p['std']:.1f})"

@@ -71,13 +71,36 @@ def perturbed_copy(seq_dir: str, factor: float, out_dir: str) -> str:
     return out_dir
 
 
+def failing_link_frames(failures: list[dict], runs: int, at_least: int) -> list[str]:
+    """Per link, the frames that failed in at least `at_least` of `runs` runs, as ranges:
+    "link6: frames 52-57, 59 (7-8 of 8 runs)"; the links in the order of their first such frame."""
+    by_link: dict[str, list[tuple[int, int]]] = {}
+    for f in failures:
+        if f["runs"] >= at_least:
+            by_link.setdefault(f["link"], []).append((f["frame"], f["runs"]))
+    lines = []
+    for link, fr in sorted(by_link.items(), key=lambda kv: min(f for f, _ in kv[1])):
+        frames = sorted(f for f, _ in fr)
+        spans, start = [], frames[0]
+        for a, b in zip(frames, frames[1:] + [None]):
+            if b != a + 1:
+                spans.append(f"{start}" if start == a else f"{start}-{a}")
+                start = b
+        lo, hi = min(n for _, n in fr), max(n for _, n in fr)
+        count = f"{lo}" if lo == hi else f"{lo}-{hi}"
+        lines.append(f"{link}: frame{'s' if len(frames) > 1 else ''} {', '.join(spans)} ({count} of {runs} runs)")
+    return lines
+
+
 def bench_spread(sequence: str, runs: int = 8, config: str | None = None, baseline: str | None = None,
                  progress=None) -> dict:
     """Tracks `runs` copies of a sequence (perturbation_factors) and returns the spread of the in-view success.
 
     config, baseline: configurations as for bench accuracy (baseline: tracked on the same copies too, for a
     paired difference). progress: called with each run's row. Returns rows (factor, success, t_median_mm,
-    baseline_success), mean, std, min, max of success, and with a baseline paired (mean, std, better, worse).
+    baseline_success), mean, std, min, max of success, failures (per in-view link-frame that failed in
+    any run: link, frame, runs, most first; see failing_link_frames), and with a baseline paired
+    (mean, std, better, worse).
     """
     from .bench import _add_row, _configs, _track_and_evaluate
     if runs < 1:
@@ -86,18 +109,24 @@ def bench_spread(sequence: str, runs: int = 8, config: str | None = None, baseli
         raise FileNotFoundError(f"{sequence}: no sequence.json")
     cfg, base_cfg = _configs(config, baseline)
     rows = []
+    failed: dict[tuple[str, int], int] = {}
     tmp = tempfile.mkdtemp(prefix="linktrack-spread-")
     try:
         for k, factor in enumerate(perturbation_factors(runs)):
             path = sequence if factor == 1.0 else perturbed_copy(sequence, factor, os.path.join(tmp, f"copy{k}"))
-            o = _track_and_evaluate(path, cfg)[1]
+            _, o, per_frame = _track_and_evaluate(path, cfg)
+            for name, pf in per_frame.items():
+                for f in np.flatnonzero(np.asarray(pf["in_view"], bool) & ~np.asarray(pf["success"], bool)):
+                    failed[name, int(f)] = failed.get((name, int(f)), 0) + 1
             _add_row({"factor": factor, "success": o["success"], "t_median_mm": o["t_median_mm"]}, path, base_cfg,
                      rows, progress)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     s = np.array([r["success"] for r in rows], float)
     out = {"sequence": sequence, "config": config or "defaults", "rows": rows, "mean": float(s.mean()),
-           "std": float(s.std(ddof=1)) if s.size > 1 else None, "min": float(s.min()), "max": float(s.max())}
+           "std": float(s.std(ddof=1)) if s.size > 1 else None, "min": float(s.min()), "max": float(s.max()),
+           "failures": [{"link": k[0], "frame": k[1], "runs": v}
+                        for k, v in sorted(failed.items(), key=lambda kv: (-kv[1], kv[0]))]}
     if base_cfg is not None:
         d = np.array([r["success"] - r["baseline_success"] for r in rows], float)
         out["baseline"] = baseline

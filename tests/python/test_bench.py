@@ -170,3 +170,17 @@ def test_bench_spread_on_a_short_sequence(tmp_path, capsys):
     assert rc == 0, err
     assert "   1.0" in out and "   1.1" in out
     assert "in-view success: mean" in out and "range" in out and "paired against the baseline: +0.0 points" in out
+    assert "in-view link-frames failing in at least half of the runs:" in out
+
+
+def test_spread_lists_the_link_frames_that_fail_alike():
+    """bench spread's census: per link, the frames failing in at least so many runs, as ranges, with
+    the range of run counts; links in the order of their first frame; frames below the bar left out."""
+    from linktrack.spread import failing_link_frames
+    failures = [{"link": "link7", "frame": 53, "runs": 8}, {"link": "link6", "frame": 52, "runs": 8},
+                {"link": "link6", "frame": 53, "runs": 7}, {"link": "link6", "frame": 55, "runs": 8},
+                {"link": "link7", "frame": 54, "runs": 8}, {"link": "link4", "frame": 37, "runs": 2}]
+    assert failing_link_frames(failures, 8, 4) == ["link6: frames 52-53, 55 (7-8 of 8 runs)",
+                                                   "link7: frames 53-54 (8 of 8 runs)"]
+    assert failing_link_frames(failures, 8, 2)[0] == "link4: frame 37 (2 of 8 runs)"
+    assert failing_link_frames(failures, 8, 9) == []
