@@ -59,10 +59,11 @@ def test_bench_track_on_the_sample(sample_dir, capsys):
 
 
 def test_bench_track_against_a_baseline_in_turn(sample_dir, tmp_path, capsys):
-    """Three times the grid's templates (9 x 9 against 5 x 5) take longer to match on the same frames, and
-    re-acquisition turned off takes next to nothing."""
+    """Nine times the grid's templates (15 x 15 against 5 x 5) take longer to match on the same frames, and
+    re-acquisition turned off takes next to nothing. (With three times, 9 x 9, the ratio was 1.3-1.6 and
+    fell to 1.27 under load: the stage's fixed part, the occlusion image, weighs as much as the grid.)"""
     wide = tmp_path / "wide.json"
-    wide.write_text(json.dumps({"grid": {"A": 4, "B": 4}, "reacquire": False}))
+    wide.write_text(json.dumps({"grid": {"A": 7, "B": 7}, "reacquire": False}))
     r = bench.bench_track(sample_dir, str(wide), runs=2, frames=3, baseline="defaults")
     assert r["baseline"]["config"] == "defaults" and set(r["paired"]) == set(r["stages"])
     assert r["paired"]["match_ms"]["median_ratio"] > 1.3, r["paired"]["match_ms"]
