@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "linktrack/error.h"
+#include "linktrack/prediction.h"
 #include "linktrack/topology.h"
 
 namespace linktrack {
@@ -15,14 +16,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
-
-// The pose a fraction `f` of the way from identity to the rigid motion D.
-Pose scale_motion(const Pose& D, double f) {
-  Pose out = Pose::Identity();
-  out.linear() = exp_so3(f * log_so3(D.rotation()));
-  out.translation() = f * D.translation();
-  return out;
-}
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
@@ -116,6 +109,7 @@ Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& conf
   previous_ = poses_;
   untracked_s_.assign(arm.num_links(), 0.0);
   confirmed_.assign(arm.num_links(), true);
+  last_tracked_.assign(arm.num_links(), true);
   for (const Link& link : arm.links()) width_m_.push_back(tube_width(link));
 }
 
@@ -134,18 +128,14 @@ void Tracker::reset(const std::vector<Pose>& T_world_link, int frame, double fps
   have_previous_ = false;
   untracked_s_.assign(arm_.num_links(), 0.0);
   confirmed_.assign(arm_.num_links(), true);
+  last_tracked_.assign(arm_.num_links(), true);
   frame_ = frame;
   fps_ = fps;
 }
 
 std::vector<Pose> Tracker::predict() const {
-  if (config_.motion_model != "velocity" || !have_previous_) return poses_;
-  std::vector<Pose> out(poses_.size());
-  for (size_t l = 0; l < poses_.size(); ++l) {
-    const Pose D = poses_[l] * previous_[l].inverse();  // last motion, world frame
-    out[l] = scale_motion(D, config_.velocity_damping) * poses_[l];
-  }
-  return out;
+  return predict_link_poses(arm_, poses_, previous_, last_tracked_, have_previous_,
+                            MotionParams{config_.motion_model, config_.velocity_damping});
 }
 
 void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
@@ -542,6 +532,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
 
   previous_ = poses_;
   poses_ = est;
+  last_tracked_ = tracked;
   // A re-acquired link's jump is no motion to extrapolate.
   for (int l = 0; l < n; ++l)
     if (jumped[l]) previous_[l] = est[l];

@@ -363,16 +363,21 @@ def test_arm_vanishes_and_comes_back(plain_pair):
 
 def test_oriented_state_test_skips_thin_tubes(plain_pair):
     """At 320x240 the tubes are 12-18 px wide and a true pose fails the oriented test (min_oriented_ratio);
-    below oriented_min_width_px it is not applied. Measured after the arm came back: the arm's median
-    9.9 mm with the width test (the same as with the oriented test off), 51.4 mm when it applies to every
-    width."""
-    medians = {}
+    below oriented_min_width_px it is not applied. Measured over the frames with the arm in view: 97-100 %
+    of the link-frames tracked with the width test, 31-38 % when it applies to every width; the arm's
+    median error after it came back 6.5 mm and 9.4 mm (51 mm before untracked links kept their joints in
+    the prediction: the arm, hardly tracked, drifted with the filling's motion)."""
+    tracked, medians = {}, {}
     for width in (None, 0.0):  # the default, then every width
         cfg = {"lost_after_s": 0.2} if width is None else {"lost_after_s": 0.2, "oriented_min_width_px": width}
-        medians[width] = float(np.median(np.array(_vanish_run(plain_pair, cfg)["errors"])[GAP[1] + 3:]))
-    print("the arm's median error after the gap (mm):", medians)
+        run = _vanish_run(plain_pair, cfg)
+        states = np.array([s["states"] for s in run["steps"]])
+        seen = np.r_[0:GAP[0], GAP[1] + 3:len(states)]
+        tracked[width] = float(np.mean(states[seen] == "tracked"))
+        medians[width] = float(np.median(run["errors"][GAP[1] + 3:]))
+    print("tracked share in view:", tracked, "the arm's median error after the gap (mm):", medians)
+    assert tracked[None] > 0.9 and tracked[0.0] < 0.6, tracked
     assert medians[None] < RECOVERED_MEDIAN_MM, medians
-    assert medians[0.0] > 2 * medians[None], medians
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -1,7 +1,8 @@
 // The tracker: the online loop of the method (steps 4-16). Per frame, from
 // the camera image and the camera's known pose T_world_camera:
 //   1. edges and their distance transform (EdgeExtractor; undistorted image);
-//   2. prediction of every link from its last poses (known camera motion);
+//   2. prediction of every link from its last poses (prediction.h: a tracked
+//      link moves on as it moved, the others keep their joints);
 //   3. every link's templates at the viewpoint grid around its prediction,
 //      scored in one pass of the template engine (Vulkan, or the C++
 //      reference), samples hidden by other links dropped: a link whose best
@@ -98,8 +99,9 @@ struct TrackerConfig {
   // the whole image when a link is behind the camera or the arm is out of view.
   bool edge_roi = true;
   double edge_roi_margin_px = 24.0;
-  // Prediction: "velocity" extrapolates each link's last motion (damped),
-  // "constant" keeps its last world pose.
+  // Prediction (prediction.h): "velocity" extrapolates each tracked link's
+  // last motion (damped) and carries the others' joints with their parents,
+  // "constant" keeps every link's last world pose.
   std::string motion_model = "velocity";
   double velocity_damping = 0.7;
   // A link is tracked when its best template has at least engine.min_inliers
@@ -287,6 +289,7 @@ class Tracker {
   // search over the whole joint confirms it (a link matched about its
   // filled pose, half out of the image, is not yet confirmed).
   std::vector<bool> confirmed_;
+  std::vector<bool> last_tracked_;  // the image gave the link at the last frame (for the prediction)
   std::vector<double> width_m_;  // per link: the tube's width (see oriented_min_width_px)
   int frame_ = 0;
   uint64_t images_id_ = 0;  // names each step's images for the engine (uploaded once a frame)

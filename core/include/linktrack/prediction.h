@@ -1,0 +1,33 @@
+// Prediction (method step 4's "current pose"): where each link should be in
+// the new frame, from its last two poses, before the image is looked at.
+//
+// A link the image gave last frame (tracked) moves on as it moved: its last
+// world-frame motion, damped. A link it did not give (filled or lost) never
+// showed a motion of its own, only the filling's answers to its neighbours'
+// motion; extrapolating those made the joint angles of links out of view
+// random-walk (on the sample, link 5's bend grew from 15 to 22 degrees in 25
+// frames out of view while its true bend fell to 8). Such a link keeps its
+// joint instead: its pose relative to its parent is carried by the parent's
+// prediction (the base link, without a parent, stays where it was).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "linktrack/arm.h"
+#include "linktrack/pose.h"
+
+namespace linktrack {
+
+struct MotionParams {
+  std::string model = "velocity";  // "velocity": extrapolate the last motion; "constant": keep the last pose
+  double damping = 0.7;            // the share of the last motion carried on
+};
+
+// last, previous: every link's world pose at the last two frames;
+// tracked: whether the image gave each link at the last frame.
+// have_previous false (the first frame after a reset): the last poses.
+std::vector<Pose> predict_link_poses(const Arm& arm, const std::vector<Pose>& last, const std::vector<Pose>& previous,
+                                     const std::vector<bool>& tracked, bool have_previous, const MotionParams& params);
+
+}  // namespace linktrack
