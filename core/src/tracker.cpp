@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 
 #include <opencv2/imgproc.hpp>
 
@@ -392,6 +393,18 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   const std::vector<Pose> predicted = predict();
   out.timings.predict_ms = ms_since(t);
 
+  // The arm at its prediction: which link hides which (step 7, beyond the
+  // patent). It needs only the prediction, so it is drawn while the edges are
+  // found (the two overlap where either leaves a core idle).
+  const int n_links = n;
+  std::future<OcclusionImage> occ_future;
+  if (config_.occlusion)
+    occ_future = std::async(std::launch::async, [&]() {
+      std::vector<Pose> T_cam_pred(n_links);
+      for (int l = 0; l < n_links; ++l) T_cam_pred[l] = T_cam_world * predicted[l];
+      return engine_.render_occlusion(T_cam_pred);
+    });
+
   t = Clock::now();
   const cv::Rect roi = config_.edge_roi ? arm_region(T_cam_world, predicted) : cv::Rect();
   const EdgeResult edges = edges_.process(image, roi);
@@ -416,13 +429,8 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   std::vector<bool> tracked(n, false);
   std::vector<double> scores(n, config_.engine.inlier_px);
   std::vector<int> inliers(n, 0);
-  // The arm at its prediction: which link hides which (step 7, beyond the patent).
   OcclusionImage occ;
-  if (config_.occlusion) {
-    std::vector<Pose> T_cam_pred(n);
-    for (int l = 0; l < n; ++l) T_cam_pred[l] = T_cam_world * predicted[l];
-    occ = engine_.render_occlusion(T_cam_pred);
-  }
+  if (config_.occlusion) occ = occ_future.get();
   const OcclusionImage* occ_ptr = config_.occlusion ? &occ : nullptr;
   match(edges, T_world_cam, predicted, config_.grid, est, tracked, scores, inliers, out, occ_ptr);
   int n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
@@ -441,13 +449,15 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     std::vector<Pose> start = predicted;
     for (int l = 0; l < n; ++l)
       if (tracked[l] && (config_.start_from_grid || out.recovered)) start[l].linear() = est[l].linear();
-    ChainAlignResult fit = fit_chain(edges, T_world_cam, occ_ptr, start);
-    if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts) {
-      // Also from the last poses: an extrapolated error must not run away.
-      std::vector<Pose> still = poses_;
-      ChainAlignResult fit2 = fit_chain(edges, T_world_cam, occ_ptr, still);
-      if (fit2.image_score < fit.image_score) start = still;
-    }
+    // Also from the last poses: an extrapolated error must not run away. The
+    // two fits are independent and run at once (each leaves a core idle part
+    // of the time: its links' work is uneven).
+    std::vector<Pose> still = poses_;
+    std::future<ChainAlignResult> fit2;
+    if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts)
+      fit2 = std::async(std::launch::async, [&]() { return fit_chain(edges, T_world_cam, occ_ptr, still); });
+    const ChainAlignResult fit = fit_chain(edges, T_world_cam, occ_ptr, start);
+    if (fit2.valid() && fit2.get().image_score < fit.image_score) start = still;
     // A link stays tracked when it also sits well at the fitted pose.
     auto keep_sitting_well = [&]() {
       for (int l = 0; l < n; ++l) {
