@@ -246,6 +246,7 @@ void check_params(const RefineParams& p) {
   if (!(p.length_unit_m > 0) || !std::isfinite(p.length_unit_m)) bad("length_unit_m", "must be positive");
   if (!(p.max_step > 0)) bad("max_step", "must be positive");
   if (p.max_points < 0) bad("max_points", "must be >= 0 (0 = all)");
+  if (!(p.consistent_gap_m >= 0) || !std::isfinite(p.consistent_gap_m)) bad("consistent_gap_m", "must be >= 0");
 }
 
 }  // namespace
@@ -443,7 +444,11 @@ RefineResult refine_arm(const Arm& arm, const Camera& pinhole, const Pose& T_wor
   std::vector<double> x(dim, 0.0);
   RunData data{&problem, Eigen::VectorXd(dim), Eigen::MatrixXd(), 0};
   r.stop = "no evaluations allowed";
-  if (params.max_evaluations > 0) {
+  double widest_gap = mount_gap(arm, T_world_link);
+  for (double g : r.gaps_before) widest_gap = std::max(widest_gap, g);
+  const bool consistent = widest_gap <= params.consistent_gap_m && violation_before <= kFeasible;
+  if (params.skip_consistent && consistent) r.stop = "consistent";
+  else if (params.max_evaluations > 0) {
     OptGuard guard{nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(dim))};
     nlopt_opt opt = guard.opt;
     // Bounds keep SLSQP's first quasi-Newton steps (on an identity Hessian) in a sane range.

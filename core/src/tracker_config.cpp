@@ -114,7 +114,9 @@ Fields config_fields(TrackerConfig& c) {
       .add("time_budget_ms", c.refine.time_budget_ms)
       .add("length_unit_m", c.refine.length_unit_m)
       .add("max_step", c.refine.max_step)
-      .add("max_points", c.refine.max_points);
+      .add("max_points", c.refine.max_points)
+      .add("skip_consistent", c.refine.skip_consistent)
+      .add("consistent_gap_m", c.refine.consistent_gap_m);
   Fields align;
   align.add("iterations", c.align.iterations)
       .add("recontour_every", c.align.recontour_every)

@@ -214,6 +214,37 @@ TEST(Refine, JointLimitsHoldWhenTheEstimateViolatesThem) {
   EXPECT_GT(r.max_bend_excess_deg, 1.0);
 }
 
+TEST(Refine, SkipConsistentLeavesAClosedChainAndRefinesAnOpenOne) {
+  std::mt19937 rng(test::test_seed() + 25);
+  Scene s = make_scene(rng);
+  RefineParams p;
+  p.skip_consistent = true;
+  // The truth, a little off its edges but closed and within its limits: kept as it is.
+  std::vector<Pose> closed = s.truth;
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  for (auto& T : closed) T = rotation_about(R, s.arm.base_world()) * T;  // the whole arm turned about the mount
+  ASSERT_LT(max_of(joint_gaps(s.arm, closed)), 1e-9);
+  std::vector<Pose> T = closed;
+  RefineResult r = refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, s.inputs(closed), T, p);
+  EXPECT_EQ(r.stop, "consistent");
+  EXPECT_EQ(r.evaluations, 0);
+  for (int i = 0; i < 8; ++i) EXPECT_TRUE(T[i].isApprox(closed[i], 1e-12)) << i;
+  // Without the skip the image term moves it.
+  T = closed;
+  p.skip_consistent = false;
+  r = refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, s.inputs(closed), T, p);
+  EXPECT_GT(r.evaluations, 0);
+  EXPECT_FALSE(r.kept_estimate) << r.stop;
+  // Open joints are refined with the skip on.
+  std::vector<Pose> open = s.truth;
+  for (auto& P : open) P = test::perturb(rng, P, 3.0, 3.0);
+  T = open;
+  p.skip_consistent = true;
+  r = refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, s.inputs(open), T, p);
+  EXPECT_GT(r.evaluations, 0);
+  EXPECT_LT(max_of(r.gaps_after), max_of(r.gaps_before));
+}
+
 TEST(Refine, UntrackedLinkMovesOnlyByTheChain) {
   std::mt19937 rng(test::test_seed() + 23);
   Scene s = make_scene(rng);
@@ -296,6 +327,9 @@ TEST(Refine, MisuseIsAFormatError) {
   RefineParams p;
   p.inlier_px = 0;
   EXPECT_THROW_MSG(refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, in, T, p), FormatError, "inlier_px");
+  p = RefineParams{};
+  p.consistent_gap_m = -1;
+  EXPECT_THROW_MSG(refine_arm(s.arm, s.cam, s.T_world_cam, s.distance, in, T, p), FormatError, "consistent_gap_m");
   // No tracked link: no distance image needed.
   std::vector<RefineLinkInput> none(8);
   EXPECT_NO_THROW(refine_arm(s.arm, s.cam, s.T_world_cam, cv::Mat(), none, T));

@@ -48,6 +48,7 @@ TrackerConfig changed_config() {
   c.align.prior_px = 0.5;
   c.refine.joint_limits = false;
   c.refine.alpha = 2.5;
+  c.refine.skip_consistent = false;
   c.refine_rounds = 2;
   c.min_tracked_links = 3;
   c.lost_after_s = 0.25;
@@ -73,6 +74,7 @@ TEST(TrackerConfig, JsonRoundTripKeepsEveryField) {
   EXPECT_TRUE(back.start_from_grid);
   EXPECT_FALSE(back.refine.joint_limits);
   EXPECT_DOUBLE_EQ(back.refine.alpha, 2.5);
+  EXPECT_FALSE(back.refine.skip_consistent);
   EXPECT_DOUBLE_EQ(back.engine.contour.spacing_px, 2.25);
   EXPECT_DOUBLE_EQ(back.lost_after_s, 0.25);
   EXPECT_DOUBLE_EQ(back.rig.pitch_max_deg, 60.0);

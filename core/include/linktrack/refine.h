@@ -32,6 +32,8 @@
 //    the cost and its gradient agree to rounding;
 //  - joint limits: bend_j <= max_bend_deg as SLSQP inequality constraints
 //    cos(max_bend) - a_parent . a_child <= 0.
+// With skip_consistent, an estimate whose joints are closed and bends within
+// their limits is kept as it is (stop: "consistent").
 // A result that is worse than the start (higher energy, or violating the
 // limits more) is not taken: the estimate is kept. With joint_limits, any
 // bend still past its limit at the end (SLSQP stopped by the budget while
@@ -66,6 +68,16 @@ struct RefineParams {
   // keep all). The cost of an evaluation grows with the points, and a few
   // hundred contour samples pin a rigid link no better than 150 do.
   int max_points = 150;
+  // The optimiser runs only on an inconsistent estimate: a joint (or the
+  // mount) open by more than consistent_gap_m, or a bend past its limit.
+  // Where the chain is closed and within its limits the patent's terms are
+  // at their minimum, and the image term alone moved the chain fit's links
+  // by nothing worth its cost: in the tracker (whose chain fit closes every
+  // joint) skipping it measured +0.1 +- 0.7 points in view over 64
+  // generated sequences and 96.2 % against 95.8 % on the sample's spread,
+  // for 6 ms of a 33 ms frame.
+  bool skip_consistent = false;
+  double consistent_gap_m = 1e-4;
 };
 
 struct RefineLinkInput {

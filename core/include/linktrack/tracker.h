@@ -60,10 +60,12 @@ struct RigParams {
 };
 
 // The refinement's budget per frame: a few milliseconds (the evaluations
-// count, not wall-clock time, so results do not depend on the machine's load).
+// count, not wall-clock time, so results do not depend on the machine's
+// load), spent only where the estimate is inconsistent (RefineParams::skip_consistent).
 inline RefineParams tracker_refine_defaults() {
   RefineParams p;
   p.max_evaluations = 60;
+  p.skip_consistent = true;
   return p;
 }
 
