@@ -396,12 +396,11 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   // The arm at its prediction: which link hides which (step 7, beyond the
   // patent). It needs only the prediction, so it is drawn while the edges are
   // found (the two overlap where either leaves a core idle).
-  const int n_links = n;
   std::future<OcclusionImage> occ_future;
   if (config_.occlusion)
     occ_future = std::async(std::launch::async, [&]() {
-      std::vector<Pose> T_cam_pred(n_links);
-      for (int l = 0; l < n_links; ++l) T_cam_pred[l] = T_cam_world * predicted[l];
+      std::vector<Pose> T_cam_pred(n);
+      for (int l = 0; l < n; ++l) T_cam_pred[l] = T_cam_world * predicted[l];
       return engine_.render_occlusion(T_cam_pred);
     });
 
