@@ -92,6 +92,22 @@ Arm random_arm(std::mt19937& rng, int n) {
   return Arm::from_parts("random", std::move(links), std::move(joints), 0, Eigen::Vector3d::Zero(), "random arm");
 }
 
+Arm cylinder_chain(int n, float length_m, double max_bend_deg) {
+  auto mesh = std::make_shared<const Mesh>(cylinder(0.012f, length_m, 8));
+  std::vector<Link> links;
+  std::vector<Joint> joints;
+  for (int i = 0; i < n; ++i) {
+    Link l;
+    l.name = "p" + std::to_string(i);
+    l.mesh = mesh;
+    l.proximal = Eigen::Vector3d(0, 0, -0.5 * length_m);
+    l.distal = Eigen::Vector3d(0, 0, 0.5 * length_m);
+    links.push_back(l);
+    if (i) joints.push_back({i - 1, i, max_bend_deg});
+  }
+  return Arm::from_parts("cylinders", std::move(links), std::move(joints), 0, Eigen::Vector3d::Zero(), "cylinder chain");
+}
+
 Pose random_pose_in_view(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Pose T = Pose::Identity();

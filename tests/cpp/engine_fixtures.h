@@ -23,6 +23,9 @@ Mesh cylinder(float radius, float length, int sides);
 
 // An arm of `n` random links (meshes in memory, a chain).
 Arm random_arm(std::mt19937& rng, int n);
+// A chain of `n` equal cylinders (radius 12 mm) of `length_m`, joint points
+// at their ends on the link's z axis, every joint limited to max_bend_deg.
+Arm cylinder_chain(int n, float length_m, double max_bend_deg);
 
 // T_cam_link poses looking at the link from 0.25-0.6 m.
 Pose random_pose_in_view(std::mt19937& rng);

@@ -49,22 +49,6 @@ struct Scene {
   }
 };
 
-Arm prism_arm(int n, double max_bend_deg) {
-  auto mesh = std::make_shared<const Mesh>(test::cylinder(0.012f, 0.05f, 8));
-  std::vector<Link> links;
-  std::vector<Joint> joints;
-  for (int i = 0; i < n; ++i) {
-    Link l;
-    l.name = "p" + std::to_string(i);
-    l.mesh = mesh;
-    l.proximal = Eigen::Vector3d(0, 0, -0.025);
-    l.distal = Eigen::Vector3d(0, 0, 0.025);
-    links.push_back(l);
-    if (i) joints.push_back({i - 1, i, max_bend_deg});
-  }
-  return Arm::from_parts("prisms", std::move(links), std::move(joints), 0, Eigen::Vector3d::Zero(), "prism arm");
-}
-
 // Bends of bend_min..bend_max degrees in random directions, the base pointing down the image.
 std::vector<Pose> hanging_posture(const Arm& arm, std::mt19937& rng, double bend_min, double bend_max) {
   std::uniform_real_distribution<double> u(-1.0, 1.0), v(0.0, 1.0);
@@ -91,7 +75,7 @@ std::vector<Pose> hanging_posture(const Arm& arm, std::mt19937& rng, double bend
 
 Scene make_scene(std::mt19937& rng, double max_bend_deg = 30.0, double bend_min = 5.0, double bend_max = 18.0) {
   Scene s;
-  s.arm = prism_arm(8, max_bend_deg);
+  s.arm = test::cylinder_chain(8, 0.05f, max_bend_deg);
   for (const Link& l : s.arm.links()) s.tables.push_back(pack_contour_table(*l.mesh, ContourParams{}.crease_deg));
   s.T_world_cam.translation() = Eigen::Vector3d(0.0, 0.2, -0.75);
   s.truth = hanging_posture(s.arm, rng, bend_min, bend_max);
