@@ -32,6 +32,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d)
 find_package(NLopt REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(urdfdom REQUIRED)  # URDF robots (Debian liburdfdom-dev)
 find_package(Threads REQUIRED)
 
 include(cmake/shaders.cmake)

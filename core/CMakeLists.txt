@@ -7,7 +7,7 @@ target_include_directories(linktrack_core
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(linktrack_core
   PUBLIC Eigen3::Eigen Vulkan::Vulkan ${OpenCV_LIBS} Threads::Threads
-  PRIVATE $<BUILD_INTERFACE:linktrack_shaders> NLopt::nlopt TinyGLTF::TinyGLTF $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+  PRIVATE $<BUILD_INTERFACE:linktrack_shaders> NLopt::nlopt TinyGLTF::TinyGLTF urdfdom::urdfdom_model $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_include_directories(linktrack_core PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_options(linktrack_core PRIVATE -Wall -Wextra -Wno-missing-field-initializers)
 target_compile_features(linktrack_core PUBLIC cxx_std_17)  # the headers need C++17; consumers get it too

@@ -35,4 +35,21 @@ std::vector<Pose> predict_link_poses(const Arm& arm, const std::vector<Pose>& la
   return out;
 }
 
+Eigen::VectorXd predict_joints(const Kinematics& kin, const Eigen::VectorXd& last, const Eigen::VectorXd& previous,
+                               const std::vector<bool>& tracked, bool have_previous, const MotionParams& params) {
+  const int nd = kin.num_dofs();
+  if (last.size() != nd || previous.size() != nd || static_cast<int>(tracked.size()) != kin.num_links())
+    throw FormatError("predict_joints: expected " + std::to_string(nd) + " joint positions and " +
+                      std::to_string(kin.num_links()) + " tracked flags");
+  if (params.model != "velocity" && params.model != "constant")
+    throw FormatError("predict_joints: motion model must be \"velocity\" or \"constant\", got \"" + params.model + "\"");
+  Eigen::VectorXd q = last;
+  if (!have_previous || params.model == "constant") return q;
+  for (int d = 0; d < nd; ++d) {
+    const int l = kin.dof_link(d);
+    if (l >= 0 && tracked[l]) q[d] += params.damping * (last[d] - previous[d]);
+  }
+  return kin.clamp(q);
+}
+
 }  // namespace linktrack

@@ -73,7 +73,7 @@ Sequence Sequence::open(const std::string& path_in) {
   };
   const std::string arm_path = file_of("arm");
   if (!fs::exists(arm_path)) throw FileError(json_path + ": arm: file not found: " + arm_path);
-  s.arm_ = Arm::from_json(arm_path);
+  s.arm_ = Arm::load(arm_path);
   s.camera_ = Camera::from_file(json_path);
   s.fps_ = detail::get_number(detail::require(j, "fps", json_path, ""), json_path, "fps");
   if (!(s.fps_ > 0)) throw FormatError(json_path + ": fps: must be positive");
@@ -103,6 +103,12 @@ Sequence Sequence::open(const std::string& path_in) {
       if (!fs::exists(p)) throw FileError(p + ": ground-truth file for link '" + l.name + "' not found");
       s.ground_truth_.push_back(dense_trajectory(p, s.fps_, s.frames_));
     }
+  }
+
+  if (j.contains("ground_truth_joints") && !j["ground_truth_joints"].is_null()) {
+    s.ground_truth_joints_ = file_of("ground_truth_joints");
+    if (!fs::is_regular_file(s.ground_truth_joints_))
+      throw FileError(json_path + ": ground_truth_joints: file not found: " + s.ground_truth_joints_);
   }
 
   s.image_dir_ = file_of("image_dir");

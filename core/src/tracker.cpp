@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "linktrack/error.h"
+#include "linktrack/joint_align.h"
 #include "linktrack/prediction.h"
 #include "linktrack/topology.h"
 
@@ -41,7 +42,7 @@ constexpr double kMaxOverlap = 0.25;
 
 // Turns link l, and everything hanging from it, by the rotation that takes
 // its orientation to R_world_link, then closes the chain.
-void swing(const Arm& arm, int l, const Eigen::Matrix3d& R_world_link, std::vector<Pose>& poses) {
+void swing_cone(const Arm& arm, int l, const Eigen::Matrix3d& R_world_link, std::vector<Pose>& poses) {
   const Eigen::Matrix3d D = R_world_link * poses[l].linear().transpose();
   for (int d : arm.subtree(l)) poses[d].linear() = D * poses[d].linear();
   poses = close_chain(arm, poses);
@@ -112,7 +113,12 @@ Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& conf
   confirmed_.assign(arm.num_links(), true);
   last_tracked_.assign(arm.num_links(), true);
   for (const Link& link : arm.links()) width_m_.push_back(tube_width(link));
+  if (kin()) q_ = q_previous_ = kin()->clamp(Eigen::VectorXd::Zero(kin()->num_dofs()));
 }
+
+std::vector<std::string> Tracker::joint_names() const { return kin() ? kin()->dof_names() : std::vector<std::string>{}; }
+
+Tracker::Posture Tracker::posture_of(const Eigen::VectorXd& q) const { return {kin()->link_poses(T_world_root_, q), q}; }
 
 Tracker::~Tracker() = default;
 Tracker::Tracker(Tracker&&) noexcept = default;
@@ -126,6 +132,17 @@ void Tracker::reset(const std::vector<Pose>& T_world_link, int frame, double fps
                       std::to_string(arm_.num_links()) + " links");
   if (!(fps > 0)) throw FormatError("Tracker.reset: fps must be positive");
   poses_ = previous_ = T_world_link;
+  if (kin()) {
+    // The joint positions nearest the start posture; the root is the world,
+    // the root link's own start pose, or (a root without geometry) solved with them.
+    const KinematicFrame& root = kin()->frames()[0];
+    const bool free_root = !kin()->root_is_world() && root.link < 0;
+    T_world_root_ = root.link >= 0 ? T_world_link[root.link] : Pose::Identity();
+    if (free_root) T_world_root_ = T_world_link[arm_.base_link()];
+    const Eigen::VectorXd q0 = kin()->clamp(Eigen::VectorXd::Zero(kin()->num_dofs()));
+    q_ = q_previous_ = kin()->inverse(T_world_root_, T_world_link, std::vector<bool>(arm_.num_links(), true), q0, free_root);
+    poses_ = previous_ = kin()->link_poses(T_world_root_, q_);
+  }
   have_previous_ = false;
   untracked_s_.assign(arm_.num_links(), 0.0);
   confirmed_.assign(arm_.num_links(), true);
@@ -134,9 +151,13 @@ void Tracker::reset(const std::vector<Pose>& T_world_link, int frame, double fps
   fps_ = fps;
 }
 
-std::vector<Pose> Tracker::predict() const {
-  return predict_link_poses(arm_, poses_, previous_, last_tracked_, have_previous_,
-                            MotionParams{config_.motion_model, config_.velocity_damping});
+Tracker::Posture Tracker::predict() const {
+  if (!kin())
+    return {predict_link_poses(arm_, poses_, previous_, last_tracked_, have_previous_,
+                               MotionParams{config_.motion_model, config_.velocity_damping}),
+            Eigen::VectorXd()};
+  return posture_of(predict_joints(*kin(), q_, q_previous_, last_tracked_, have_previous_,
+                                   MotionParams{config_.motion_model, config_.velocity_damping}));
 }
 
 void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
@@ -174,18 +195,44 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
 }
 
 ChainAlignResult Tracker::fit_chain(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                                    std::vector<Pose>& poses) const {
-  return align_chain(engine_, arm_, T_world_cam, edges.distance, poses, config_.chain, occ,
+                                    Posture& p) const {
+  if (kin())
+    return align_joints(engine_, arm_, T_world_cam, edges.distance, T_world_root_, p.q, p.T, config_.chain, occ,
+                        config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
+  return align_chain(engine_, arm_, T_world_cam, edges.distance, p.T, config_.chain, occ,
                      config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
 }
 
-std::vector<Pose> Tracker::joint_cone(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const {
-  const int parent = arm_.parent_link(l);
-  const int joint = arm_.parent_joint(l);
-  const Eigen::Vector3d parent_axis = (T_cam_world.linear() * poses[parent].linear()) * arm_.links()[parent].axis();
-  return joint_cone_hypotheses(T_cam_world * poses[l], arm_.links()[l], parent_axis,
-                               std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire_max_bend_deg),
-                               config_.reacquire_step_deg);
+Tracker::Hypotheses Tracker::joint_hypotheses(const Pose& T_cam_world, const Posture& p, int l) const {
+  Hypotheses h;
+  if (!kin()) {
+    const int parent = arm_.parent_link(l);
+    const int joint = arm_.parent_joint(l);
+    const Eigen::Vector3d parent_axis = (T_cam_world.linear() * p.T[parent].linear()) * arm_.links()[parent].axis();
+    h.T_cam_link = joint_cone_hypotheses(T_cam_world * p.T[l], arm_.links()[l], parent_axis,
+                                         std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire_max_bend_deg),
+                                         config_.reacquire_step_deg);
+    return h;
+  }
+  const std::vector<int>& group = kin()->group_dofs(l);
+  if (group.empty()) return h;
+  for (const Eigen::VectorXd& g : joint_group_grid(*kin(), group, p.q, config_.reacquire_step_deg, config_.reacquire_max_bend_deg)) {
+    Eigen::VectorXd q = p.q;
+    for (size_t i = 0; i < group.size(); ++i) q[group[i]] = g[i];
+    h.T_cam_link.push_back(T_cam_world * kin()->link_poses(T_world_root_, q)[l]);
+    h.group_q.push_back(g);
+  }
+  return h;
+}
+
+void Tracker::swing(int l, const Hypotheses& hyps, int h, const Pose& T_world_cam, Posture& p) const {
+  if (!kin()) {
+    swing_cone(arm_, l, (T_world_cam * hyps.T_cam_link[h]).linear(), p.T);
+    return;
+  }
+  const std::vector<int>& group = kin()->group_dofs(l);
+  for (size_t i = 0; i < group.size(); ++i) p.q[group[i]] = hyps.group_q[h][i];
+  p.T = kin()->link_poses(T_world_root_, p.q);
 }
 
 Tracker::ConeScores Tracker::score_cones(const EdgeResult& edges, const OcclusionImage* occ,
@@ -255,7 +302,7 @@ Tracker::OutlineMask Tracker::outlines_beside(const Pose& T_cam_world, const std
 }
 
 void Tracker::descend(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ, int l,
-                      std::vector<Pose>& poses) {
+                      Posture& posture) {
   const int n = arm_.num_links();
   const Pose T_cam_world = T_world_cam.inverse();
   auto children = [&](const std::vector<int>& links) {
@@ -265,8 +312,12 @@ void Tracker::descend(const EdgeResult& edges, const Pose& T_world_cam, const Oc
     return out;
   };
   for (std::vector<int> level = children({l}); !level.empty(); level = children(level)) {
+    std::vector<Hypotheses> hyps(n);
     std::vector<std::vector<Pose>> cones(n);
-    for (int c : level) cones[c] = joint_cone(T_cam_world, poses, c);
+    for (int c : level) {
+      hyps[c] = joint_hypotheses(T_cam_world, posture, c);
+      cones[c] = hyps[c].T_cam_link;
+    }
     const ConeScores s = score_cones(edges, occ, cones);
     for (int c : level) {
       if (s.whole[c].empty()) continue;  // out of view: carried along
@@ -277,10 +328,10 @@ void Tracker::descend(const EdgeResult& edges, const Pose& T_world_cam, const Oc
         if (s.valid[c][h] && s.whole[c][h] < s.whole[c][0]) order.push_back(h);
       if (order.empty()) continue;
       std::sort(order.begin(), order.end(), [&](int a, int b) { return s.whole[c][a] < s.whole[c][b]; });
-      const OutlineMask others = outlines_beside(T_cam_world, poses, c);
+      const OutlineMask others = outlines_beside(T_cam_world, posture.T, c);
       for (int h : order)
         if (!others.covers(engine_.make_template(c, cones[c][h]))) {
-          swing(arm_, c, (T_world_cam * cones[c][h]).linear(), poses);
+          swing(c, hyps[c], h, T_world_cam, posture);
           break;
         }
     }
@@ -288,11 +339,13 @@ void Tracker::descend(const EdgeResult& edges, const Pose& T_world_cam, const Oc
 }
 
 int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                       std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped) {
+                       Posture& posture, std::vector<bool>& tracked, std::vector<bool>& jumped) {
+  const std::vector<Pose>& poses = posture.T;
   const int n = arm_.num_links();
   const Pose T_cam_world = T_world_cam.inverse();
   const Camera& cam = engine_.camera();
-  std::vector<std::vector<Pose>> hyps(n);
+  std::vector<Hypotheses> hyps(n);
+  std::vector<std::vector<Pose>> cones(n);
   bool any = false;
   for (int l = 0; l < n; ++l) {
     const int parent = arm_.parent_link(l);
@@ -301,22 +354,23 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     const int every = config_.reacquire_check_every;
     const bool checkup = every > 0 && frame_ % every == 0 && (frame_ / every) % n == l;
     if ((tracked[l] && confirmed_[l] && !checkup) || parent < 0 || !tracked[parent]) continue;
-    hyps[l] = joint_cone(T_cam_world, poses, l);
-    any = true;
+    hyps[l] = joint_hypotheses(T_cam_world, posture, l);
+    cones[l] = hyps[l].T_cam_link;
+    any = !cones[l].empty() || any;
   }
   if (!any) return 0;
-  const ConeScores cones = score_cones(edges, occ, hyps);
+  const ConeScores scored = score_cones(edges, occ, cones);
   int moved = 0;
   for (int l : arm_.order()) {
     // A link that moved with its parent here was scored where it hung before: next frame.
-    if (jumped[l] || cones.whole[l].empty()) continue;  // (empty: not searched, or nothing in view)
-    const std::vector<double>& whole = cones.whole[l];
-    const int count = static_cast<int>(hyps[l].size());
+    if (jumped[l] || scored.whole[l].empty()) continue;  // (empty: not searched, or nothing in view)
+    const std::vector<double>& whole = scored.whole[l];
+    const int count = static_cast<int>(cones[l].size());
     int best = -1;
     for (int h = 1; h < count; ++h)
-      if (cones.valid[l][h] && (best < 0 || whole[h] < whole[best])) best = h;
+      if (scored.valid[l][h] && (best < 0 || whole[h] < whole[best])) best = h;
     if (best < 0) continue;
-    const double guess = whole[0], outside = cones.outside[l], full = cones.full[l];
+    const double guess = whole[0], outside = scored.outside[l], full = scored.full[l];
     // Confirmed only once the link is mostly in the image: until then it is searched again every frame.
     const auto confirmable = [&](const std::vector<ContourSample>& tmpl) {
       return samples_inside(tmpl, cam.width(), cam.height()) >= config_.reacquire_confirm_in_image * tmpl.size();
@@ -328,8 +382,8 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     }
     // The cone's best of many coarse templates beats a fitted guess by
     // chance too: it must still beat it once fitted itself.
-    std::vector<Pose> trial = poses;
-    swing(arm_, l, (T_world_cam * hyps[l][best]).linear(), trial);
+    Posture trial = posture;
+    swing(l, hyps[l], best, T_world_cam, trial);
     if (config_.reacquire_descend) descend(edges, T_world_cam, occ, l, trial);
     fit_chain(edges, T_world_cam, occ, trial);
     // ... and the links it moves or hangs from must not lose by it (a link
@@ -362,7 +416,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
       f.plain /= full;
       return f;
     };
-    const Fit at_guess = fitted(poses, true), at_trial = fitted(trial, false);
+    const Fit at_guess = fitted(poses, true), at_trial = fitted(trial.T, false);
     // A confirmed link (a check-up) is moved only when the plain score agrees:
     // at 320x240 the ring edges beside a tube's silhouette fail the
     // orientation test at its true pose too, and a sound link was swung away.
@@ -372,7 +426,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
       confirmed_[l] = tracked[l] && at_guess.confirmable;
       continue;
     }
-    poses = trial;
+    posture = trial;
     for (int d : arm_.subtree(l)) jumped[d] = true;
     tracked[l] = true;
     confirmed_[l] = at_trial.confirmable;
@@ -390,7 +444,8 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   const Pose T_cam_world = T_world_cam.inverse();
 
   auto t = Clock::now();
-  const std::vector<Pose> predicted = predict();
+  const Posture prediction = predict();
+  const std::vector<Pose>& predicted = prediction.T;
   out.timings.predict_ms = ms_since(t);
 
   // The arm at its prediction: which link hides which (step 7, beyond the
@@ -414,6 +469,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     out.frame_ok = false;
     out.problem = edges.problem;
     out.poses = predicted;
+    out.q = prediction.q;
     out.states.assign(n, LinkState::Filled);
     out.scores.assign(n, config_.engine.inlier_px);
     out.inliers.assign(n, 0);
@@ -424,19 +480,19 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
 
   // Steps 6-13: match every link, keep the well-matched ones.
   t = Clock::now();
-  std::vector<Pose> est = predicted;
+  Posture est = prediction;
   std::vector<bool> tracked(n, false);
   std::vector<double> scores(n, config_.engine.inlier_px);
   std::vector<int> inliers(n, 0);
   OcclusionImage occ;
   if (config_.occlusion) occ = occ_future.get();
   const OcclusionImage* occ_ptr = config_.occlusion ? &occ : nullptr;
-  match(edges, T_world_cam, predicted, config_.grid, est, tracked, scores, inliers, out, occ_ptr);
+  match(edges, T_world_cam, predicted, config_.grid, est.T, tracked, scores, inliers, out, occ_ptr);
   int n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
   if (n_tracked < config_.min_tracked_links) {
     // The arm is lost: search wider around the last good poses.
     out.recovered = true;
-    match(edges, T_world_cam, poses_, config_.recovery_grid, est, tracked, scores, inliers, out, occ_ptr);
+    match(edges, T_world_cam, poses_, config_.recovery_grid, est.T, tracked, scores, inliers, out, occ_ptr);
     n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
   }
   out.timings.match_ms = ms_since(t);
@@ -445,13 +501,21 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   t = Clock::now();
   std::vector<bool> jumped(n, false);  // re-acquired this frame (with what hangs from them)
   if (config_.alignment == "chain") {
-    std::vector<Pose> start = predicted;
-    for (int l = 0; l < n; ++l)
-      if (tracked[l] && (config_.start_from_grid || out.recovered)) start[l].linear() = est[l].linear();
+    Posture start = prediction;
+    const bool from_grid = config_.start_from_grid || out.recovered;
+    if (from_grid && kin()) {
+      // The joint positions nearest the grid's poses of the tracked links.
+      Pose root = T_world_root_;
+      start.q = kin()->inverse(root, est.T, tracked, prediction.q);
+      start.T = kin()->link_poses(T_world_root_, start.q);
+    } else if (from_grid) {
+      for (int l = 0; l < n; ++l)
+        if (tracked[l]) start.T[l].linear() = est.T[l].linear();
+    }
     // Also from the last poses: an extrapolated error must not run away. The
     // two fits are independent and run at once (each leaves a core idle part
     // of the time: its links' work is uneven).
-    std::vector<Pose> still = poses_;
+    Posture still{poses_, q_};
     std::future<ChainAlignResult> fit2;
     if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts)
       fit2 = std::async(std::launch::async, [&]() { return fit_chain(edges, T_world_cam, occ_ptr, still); });
@@ -461,13 +525,13 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     auto keep_sitting_well = [&]() {
       for (int l = 0; l < n; ++l) {
         if (!tracked[l]) continue;
-        const auto tmpl = engine_.make_template(l, T_cam_world * start[l]);
+        const auto tmpl = engine_.make_template(l, T_cam_world * start.T[l]);
         const ChamferScore sc = chamfer(tmpl, edges, false);
         tracked[l] = sc.count > 0 && sc.score <= config_.max_score_px &&
                      sc.inliers >= config_.min_inlier_ratio * sc.count && sc.inliers >= config_.engine.min_inliers;
         if (!tracked[l] || !(config_.min_oriented_ratio > 0)) continue;
         const Link& link = arm_.links()[l];
-        const double z = (T_cam_world * start[l] * (0.5 * (link.proximal + link.distal))).z();
+        const double z = (T_cam_world * start.T[l] * (0.5 * (link.proximal + link.distal))).z();
         const double width_px = z > 0 ? width_m_[l] * engine_.camera().fx() / z : 0.0;
         if (width_px >= config_.oriented_min_width_px) {
           const ChamferScore o = chamfer(tmpl, edges, true);
@@ -483,44 +547,58 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   } else if (config_.alignment == "links") {
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
-      AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est[l], config_.align);
-      est[l] = T_world_cam * a.T_cam_link;
+      AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est.T[l], config_.align);
+      est.T[l] = T_world_cam * a.T_cam_link;
+    }
+    if (kin()) {
+      Pose root = T_world_root_;
+      est.q = kin()->inverse(root, est.T, tracked, est.q);
+      est.T = kin()->link_poses(T_world_root_, est.q);
     }
   }
   out.timings.align_ms = ms_since(t) - out.timings.reacquire_ms;
 
-  // Step 14: the others from the chain (from the mount when nothing is tracked).
+  // Step 14: the others from the chain (from the mount when nothing is
+  // tracked). With typed joints every link already follows from q: a link
+  // the image did not give keeps its predicted joints.
   t = Clock::now();
-  fill_topology(arm_, tracked, predicted, est);
+  if (!kin()) fill_topology(arm_, tracked, predicted, est.T);
   out.timings.fill_ms = ms_since(t);
 
-  // Step 15: all links together, tracked links held to their edges.
+  // Step 15: all links together, tracked links held to their edges. With
+  // typed joints the patent's gaps are zero by construction and the limits
+  // hold at every step of the joint-space fit, so there is nothing to refine.
   t = Clock::now();
-  for (int round = 0; round < config_.refine_rounds; ++round) {
+  for (int round = 0; round < config_.refine_rounds && !kin(); ++round) {
     std::vector<RefineLinkInput> in(n);
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
       in[l].tracked = true;
-      for (const auto& s : engine_.make_template(l, T_cam_world * est[l])) in[l].model_points.push_back(s.model);
+      for (const auto& s : engine_.make_template(l, T_cam_world * est.T[l])) in[l].model_points.push_back(s.model);
     }
-    refine_arm(arm_, edges_.pinhole(), T_world_cam, edges.distance, in, est, config_.refine);
+    refine_arm(arm_, edges_.pinhole(), T_world_cam, edges.distance, in, est.T, config_.refine);
   }
   out.timings.refine_ms = ms_since(t);
 
   // Step 16: states and scores at the final poses. A pose that came out
   // non-finite (a degenerate fit) keeps the last one and is not tracked.
+  if (kin() && !est.q.allFinite()) {
+    est = Posture{poses_, q_};
+    tracked.assign(n, false);
+  }
   for (int l = 0; l < n; ++l) {
-    if (!est[l].matrix().allFinite()) est[l] = poses_[l], tracked[l] = false;
-    est[l].linear() = renormalized(est[l].linear());
+    if (!est.T[l].matrix().allFinite()) est.T[l] = poses_[l], tracked[l] = false;
+    est.T[l].linear() = renormalized(est.T[l].linear());
   }
   const double dt = 1.0 / fps_;
-  out.poses = est;
+  out.poses = est.T;
+  out.q = est.q;
   out.states.resize(n);
   out.scores.resize(n);
   out.inliers.resize(n);
   out.contours.resize(n);
   for (int l = 0; l < n; ++l) {
-    out.contours[l] = engine_.make_template(l, T_cam_world * est[l]);
+    out.contours[l] = engine_.make_template(l, T_cam_world * est.T[l]);
     const ChamferScore sc = chamfer(out.contours[l], edges, false);
     out.scores[l] = sc.score;
     out.inliers[l] = sc.inliers;
@@ -540,13 +618,19 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   }
 
   previous_ = poses_;
-  poses_ = est;
+  poses_ = est.T;
+  q_previous_ = q_;
+  q_ = est.q;
   last_tracked_ = tracked;
   // A re-acquired link's jump is no motion to extrapolate.
-  for (int l = 0; l < n; ++l)
-    if (jumped[l]) previous_[l] = est[l];
+  for (int l = 0; l < n; ++l) {
+    if (!jumped[l]) continue;
+    previous_[l] = est.T[l];
+    if (kin())
+      for (int d : kin()->group_dofs(l)) q_previous_[d] = q_[d];
+  }
   have_previous_ = true;
-  out.rig = suggest_rig(arm_, est, edges_.pinhole(), config_.rig, ring_angle_deg_);
+  out.rig = suggest_rig(arm_, est.T, edges_.pinhole(), config_.rig, ring_angle_deg_);
   out.timings.total_ms = ms_since(t0);
   return out;
 }

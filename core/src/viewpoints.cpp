@@ -53,4 +53,37 @@ std::vector<Pose> joint_cone_hypotheses(const Pose& T_cam_link, const Link& link
   return out;
 }
 
+std::vector<Eigen::VectorXd> joint_group_grid(const Kinematics& kin, const std::vector<int>& group, const Eigen::VectorXd& q,
+                                              double step_deg, double max_deg) {
+  if (!(step_deg > 0) || !(max_deg >= 0)) throw FormatError("joint_group_grid: step_deg must be positive and max_deg not negative");
+  const double step = step_deg * M_PI / 180.0, reach = max_deg * M_PI / 180.0;
+  std::vector<std::vector<double>> values(group.size());
+  for (size_t i = 0; i < group.size(); ++i) {
+    const int d = group[i];
+    const double lo = kin.lower()[d], hi = kin.upper()[d];
+    if (kin.dof(d).type == JointType::Prismatic) {
+      for (int k = 0; k <= 10; ++k) values[i].push_back(lo + (hi - lo) * k / 10.0);
+      continue;
+    }
+    const double a = std::max(lo, q[d] - reach), b = std::min(hi, q[d] + reach);
+    // Evenly over [a, b], about step apart, ends included.
+    const int count = std::max(1, static_cast<int>(std::ceil((b - a) / step - 1e-9)));
+    for (int k = 0; k <= count; ++k) values[i].push_back(a + (b - a) * k / count);
+  }
+  std::vector<Eigen::VectorXd> out;
+  Eigen::VectorXd current(group.size());
+  for (size_t i = 0; i < group.size(); ++i) current[i] = q[group[i]];
+  out.push_back(current);
+  std::vector<size_t> at(group.size(), 0);
+  while (!group.empty()) {
+    Eigen::VectorXd v(group.size());
+    for (size_t i = 0; i < group.size(); ++i) v[i] = values[i][at[i]];
+    out.push_back(v);
+    size_t i = 0;
+    while (i < group.size() && ++at[i] == values[i].size()) at[i++] = 0;
+    if (i == group.size()) break;
+  }
+  return out;
+}
+
 }  // namespace linktrack

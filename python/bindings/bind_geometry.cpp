@@ -101,8 +101,47 @@ void bind_geometry(py::module_& m) {
       .def_readonly("child", &Joint::child)
       .def_readonly("max_bend_deg", &Joint::max_bend_deg);
 
-  py::class_<Arm>(m, "Arm", "Links, joints and base mount from arm.json (format linkarm/1).")
+  py::class_<Kinematics>(m, "Kinematics",
+                         "Typed joints of a URDF arm: q (radians or metres, in dof_names order) <-> link poses.")
+      .def_property_readonly("num_dofs", &Kinematics::num_dofs)
+      .def_property_readonly("dof_names", &Kinematics::dof_names)
+      .def_property_readonly("dof_types", [](const Kinematics& k) {
+        std::vector<std::string> out;
+        for (int d = 0; d < k.num_dofs(); ++d) out.push_back(to_string(k.dof(d).type));
+        return out;
+      })
+      .def_property_readonly("lower", &Kinematics::lower)
+      .def_property_readonly("upper", &Kinematics::upper)
+      .def_property_readonly("root_is_world", &Kinematics::root_is_world)
+      .def("clamp", &Kinematics::clamp, py::arg("q"))
+      .def("group_dofs", &Kinematics::group_dofs, py::arg("link"),
+           "The dofs between a link and the arm link above it (its joint group).")
+      .def("forward", [](const Kinematics& k, const Eigen::VectorXd& q, py::object root) {
+             const Pose T_root = root.is_none() ? Pose::Identity() : pose_from_numpy(root, "forward: T_world_root");
+             return poses_to_numpy(k.link_poses(T_root, q));
+           }, py::arg("q"), py::arg("T_world_root") = py::none(),
+           "T_world_link of every arm link, (n, 4, 4), at joint positions q (num_dofs,).")
+      .def("inverse", [](const Kinematics& k, py::object poses, const Eigen::VectorXd& q0, py::object root, bool free_root) {
+             const std::vector<Pose> T = poses_from_numpy(poses, "inverse: T_world_link");
+             Pose T_root = root.is_none() ? Pose::Identity() : pose_from_numpy(root, "inverse: T_world_root");
+             Eigen::VectorXd q;
+             {
+               py::gil_scoped_release release;
+               q = k.inverse(T_root, T, std::vector<bool>(T.size(), true), q0, free_root);
+             }
+             return py::make_tuple(q, pose_to_numpy(T_root));
+           }, py::arg("T_world_link"), py::arg("q0"), py::arg("T_world_root") = py::none(), py::arg("free_root") = false,
+           "(q, T_world_root): the joint positions within the limits whose link poses are nearest T_world_link (n, 4, 4).");
+
+  py::class_<Arm>(m, "Arm", "Links, joints and base mount from arm.json (format linkarm/1) or a URDF robot.")
       .def_static("from_json", &Arm::from_json, py::arg("path"))
+      .def_static("from_urdf", &Arm::from_urdf, py::arg("path"), py::arg("package_dirs") = std::vector<std::string>{},
+                  "A URDF robot: links with visual geometry are the arm's links; package:// names are looked up "
+                  "under package_dirs, then the URDF's folder and its parents.")
+      .def_static("load", &Arm::load, py::arg("path"), py::arg("package_dirs") = std::vector<std::string>{},
+                  "arm.json or robot.urdf, by the extension.")
+      .def_property_readonly("kinematics", &Arm::kinematics, py::return_value_policy::reference_internal,
+                             "The typed joints of a URDF arm; None for the cone model.")
       .def("to_json", &Arm::to_json, py::arg("path"))
       .def_property_readonly("name", &Arm::name)
       .def_property_readonly("links", &Arm::links)

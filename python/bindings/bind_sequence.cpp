@@ -46,6 +46,10 @@ void bind_sequence(py::module_& m) {
           d[py::str(s.arm().links()[l].name)] = poses_to_numpy(s.ground_truth()[l]);
         return d;
       }, "dict link name -> (frames, 4, 4) T_world_link, or None")
+      .def_property_readonly("ground_truth_joints", [](const Sequence& s) -> py::object {
+        if (s.ground_truth_joints().empty()) return py::none();
+        return py::str(s.ground_truth_joints());
+      }, "The CSV of true joint positions, or None.")
       .def("image_path", &Sequence::image_path, py::arg("frame"))
       .def("image", [](const Sequence& s, int frame) {
         cv::Mat im;

@@ -67,6 +67,7 @@ py::dict step_to_dict(const TrackStep& s) {
   py::dict d;
   d["frame"] = s.frame;
   d["poses"] = poses_to_numpy(s.poses);
+  if (s.q.size() > 0) d["joints"] = py::array_t<double>(static_cast<py::ssize_t>(s.q.size()), s.q.data());
   py::list states;
   for (LinkState st : s.states) states.append(to_string(st));
   d["states"] = states;
@@ -119,6 +120,8 @@ void bind_tracker(py::module_& m) {
       .def_property_readonly("arm", &Tracker::arm, py::return_value_policy::reference_internal)
       .def_property_readonly("config", [](const Tracker& t) { return t.config().to_json(); })
       .def_property_readonly("poses", [](const Tracker& t) { return poses_to_numpy(t.poses()); })
+      .def_property_readonly("joint_names", &Tracker::joint_names,
+                             "The moving joints of a URDF arm, in the order of step()['joints'] (empty for a cone-model arm).")
       .def("reset", [](Tracker& t, py::object poses, int frame, double fps) {
         t.reset(poses_from_object(t.arm(), poses, "Tracker.reset: initial_poses"), frame, fps);
       }, py::arg("initial_poses"), py::arg("frame") = 0, py::arg("fps") = 30.0,

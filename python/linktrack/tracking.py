@@ -64,8 +64,14 @@ class _Overlay:
             self.video.close()
 
 
-def _write_outputs(out_dir, names, frames, poses, states, scores, inliers, rigs, timings, fps, config_json):
+def _write_outputs(out_dir, names, frames, poses, states, scores, inliers, rigs, timings, fps, config_json,
+                   joint_names=(), joints=()):
     os.makedirs(out_dir, exist_ok=True)
+    if joint_names:
+        with open(os.path.join(out_dir, "joints.csv"), "w") as f:
+            f.write("frame," + ",".join(joint_names) + "\n")
+            for fr, q in zip(frames, joints):
+                f.write(f"{fr}," + ",".join(f"{v:.9f}" for v in q) + "\n")
     for k, name in enumerate(names):
         _core.write_tum(os.path.join(out_dir, f"{name}.txt"), frames, np.asarray(poses[name]), fps,
                         f"linktrack estimate T_world_{name}")
@@ -92,7 +98,8 @@ def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet
     states = {n: [] for n in names}
     scores = {n: [] for n in names}
     inliers = {n: [] for n in names}
-    frames, rigs, timings, problems = [], [], [], []
+    frames, rigs, timings, problems, joints = [], [], [], [], []
+    joint_names = list(tracker.joint_names)
     overlay = None
     bar = _progress(total, "tracking", quiet)
     t0 = time.perf_counter()
@@ -107,6 +114,8 @@ def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet
                 if not step["frame_ok"]:
                     problems.append((frame, step["problem"]))
             frames.append(frame)
+            if joint_names:
+                joints.append(np.asarray(step["joints"], float))
             for k, n in enumerate(names):
                 poses[n].append(step["poses"][k])
                 states[n].append(step["states"][k])
@@ -129,10 +138,13 @@ def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet
             overlay.close()
     elapsed = time.perf_counter() - t0
     if out_dir:
-        _write_outputs(out_dir, names, frames, poses, states, scores, inliers, rigs, timings, fps, tracker.config)
+        _write_outputs(out_dir, names, frames, poses, states, scores, inliers, rigs, timings, fps, tracker.config,
+                       joint_names, joints)
     return {
         "frames": frames,
         "poses": {n: np.array(v) for n, v in poses.items()},
+        "joint_names": joint_names,
+        "joints": np.array(joints).reshape(len(joints), len(joint_names)),
         "states": {n: np.array(v) for n, v in states.items()},
         "scores": {n: np.array(v) for n, v in scores.items()},
         "inliers": {n: np.array(v) for n, v in inliers.items()},
@@ -235,7 +247,7 @@ def run_cli(args) -> int:
     else:
         if not (args.arm and args.calibration and args.initial_poses):
             raise ValueError("a video or camera needs --arm, --calibration and --initial-poses")
-        arm = _core.Arm.from_json(args.arm)
+        arm = _core.Arm.load(args.arm)
         cam = _core.Camera.from_file(args.calibration)
         reader = _core.VideoReader(int(src) if src.isdigit() else src)
         fps = args.fps or reader.fps or 30.0
@@ -288,7 +300,7 @@ def register(sub) -> None:
     p.add_argument("--overlay", metavar="PATH", help="overlay video (.avi, .mp4) or image folder")
     p.add_argument("--timings", action="store_true", help="print per-stage timings")
     p.add_argument("--frames", metavar="A:B", help="track frames A to B-1 only (sequences)")
-    p.add_argument("--arm", help="arm.json (video or camera input)")
+    p.add_argument("--arm", help="arm.json or robot.urdf (video or camera input)")
     p.add_argument("--calibration", help="camera calibration: JSON, OpenCV YAML/XML or ROS camera_info")
     p.add_argument("--initial-poses", help="JSON: link name -> 4x4 T_world_link at the first frame")
     p.add_argument("--camera-poses", help="TUM file of T_world_camera per frame")

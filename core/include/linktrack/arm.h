@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "linktrack/kinematics.h"
 #include "linktrack/mesh.h"
 #include "linktrack/pose.h"
 
@@ -36,6 +37,14 @@ class Arm {
  public:
   // Reads arm.json and the meshes it names (relative to the file).
   static Arm from_json(const std::string& path);
+  // Reads a URDF robot (urdf.cpp): the links with visual geometry are the
+  // arm's links (several visuals of a link form one mesh, in the link
+  // frame), the joints between them its kinematics(). `package://NAME/...`
+  // mesh names are looked up under package_dirs, then under the URDF's
+  // folder and its parents.
+  static Arm from_urdf(const std::string& path, const std::vector<std::string>& package_dirs = {});
+  // arm.json or robot.urdf, by the file's extension.
+  static Arm load(const std::string& path, const std::vector<std::string>& package_dirs = {});
   // Builds an arm from parts already in memory; validates like from_json.
   static Arm from_parts(std::string name, std::vector<Link> links, std::vector<Joint> joints,
                         int base_link, Eigen::Vector3d base_world, const std::string& where);
@@ -50,6 +59,10 @@ class Arm {
   int base_link() const { return base_link_; }
   const Eigen::Vector3d& base_world() const { return base_world_; }
   const std::string& source() const { return source_; }
+  // The typed joints of a URDF arm; null for the cone model (linkarm/1),
+  // whose joints are spherical: each link turns freely about its proximal
+  // point within its bend cone.
+  const Kinematics* kinematics() const { return kinematics_.get(); }
 
   int find_link(const std::string& name) const;  // -1 when absent
   // Index into joints() of the joint whose child is `link`, -1 for the base.
@@ -72,6 +85,7 @@ class Arm {
   std::vector<int> parent_joint_;
   std::vector<std::vector<int>> child_joints_;
   std::vector<int> order_;
+  std::shared_ptr<const Kinematics> kinematics_;
 };
 
 }  // namespace linktrack

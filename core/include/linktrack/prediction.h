@@ -30,4 +30,10 @@ struct MotionParams {
 std::vector<Pose> predict_link_poses(const Arm& arm, const std::vector<Pose>& last, const std::vector<Pose>& previous,
                                      const std::vector<bool>& tracked, bool have_previous, const MotionParams& params);
 
+// The same rule in joint space (typed joints): a joint whose first link
+// below it was tracked moves on at its last velocity (damped), the others
+// keep their positions; within the limits.
+Eigen::VectorXd predict_joints(const Kinematics& kinematics, const Eigen::VectorXd& last, const Eigen::VectorXd& previous,
+                               const std::vector<bool>& tracked, bool have_previous, const MotionParams& params);
+
 }  // namespace linktrack

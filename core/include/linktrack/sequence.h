@@ -46,12 +46,14 @@ class Sequence {
   bool has_ground_truth() const { return !ground_truth_.empty(); }
   // ground_truth()[link][frame], T_world_link.
   const std::vector<std::vector<Pose>>& ground_truth() const { return ground_truth_; }
+  // The CSV of true joint positions (header frame,<joint>,...), "" when the sequence has none.
+  const std::string& ground_truth_joints() const { return ground_truth_joints_; }
   std::string image_path(int frame) const;
   // BGR 8-bit image of the camera's size; FileError / FormatError otherwise.
   cv::Mat image(int frame) const;
 
  private:
-  std::string dir_, image_dir_, image_ext_;
+  std::string dir_, image_dir_, image_ext_, ground_truth_joints_;
   Arm arm_;
   Camera camera_;
   int frames_ = 0;

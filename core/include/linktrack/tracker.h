@@ -206,6 +206,7 @@ struct StepTimings {
 struct TrackStep {
   int frame = 0;
   std::vector<Pose> poses;          // T_world_link
+  Eigen::VectorXd q;                // joint positions (Tracker::joint_names()); empty for a cone-model arm
   std::vector<LinkState> states;
   std::vector<double> scores;       // truncated chamfer of the best template (px); inlier_px when none
   std::vector<int> inliers;
@@ -235,9 +236,27 @@ class Tracker {
   const Camera& camera() const { return camera_; }
   const std::string& device_name() const;
   const std::vector<Pose>& poses() const { return poses_; }
+  // The moving joints of a URDF arm, in q's order (empty for a cone-model arm).
+  std::vector<std::string> joint_names() const;
+  const Eigen::VectorXd& q() const { return q_; }
 
  private:
-  std::vector<Pose> predict() const;
+  // The arm's posture as the stages change it: the link poses and, for an
+  // arm with typed joints, the joint positions they come from.
+  struct Posture {
+    std::vector<Pose> T;
+    Eigen::VectorXd q;
+  };
+  // The other hypotheses of re-acquisition for one link: its pose in the
+  // camera (index 0: where it is) and, with typed joints, the values of its
+  // joint group (Kinematics::group_dofs) that give it.
+  struct Hypotheses {
+    std::vector<Pose> T_cam_link;
+    std::vector<Eigen::VectorXd> group_q;
+  };
+  const Kinematics* kin() const { return arm_.kinematics(); }
+  Posture posture_of(const Eigen::VectorXd& q) const;
+  Posture predict() const;
   // Where to look for edges (TrackerConfig::edge_roi).
   cv::Rect arm_region(const Pose& T_cam_world, const std::vector<Pose>& T_world_link) const;
   // Scores the grid around each link's prediction; fills best pose/score per link.
@@ -250,7 +269,7 @@ class Tracker {
   // Re-acquisition (see TrackerConfig::reacquire); marks the links it moved
   // in `jumped` and `tracked`, and returns how many.
   int reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                std::vector<Pose>& poses, std::vector<bool>& tracked, std::vector<bool>& jumped);
+                Posture& posture, std::vector<bool>& tracked, std::vector<bool>& jumped);
   // The joint cones in `cones` (empty for links not searched), scored in one
   // engine call. Per link: each hypothesis' score over the whole template
   // size (a sample outside the image counts as the cone's median score,
@@ -263,7 +282,10 @@ class Tracker {
   };
   ConeScores score_cones(const EdgeResult& edges, const OcclusionImage* occ,
                          const std::vector<std::vector<Pose>>& cones);
-  std::vector<Pose> joint_cone(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const;
+  // Link l's joint cone (cone model) or its joint group's range (typed joints).
+  Hypotheses joint_hypotheses(const Pose& T_cam_world, const Posture& posture, int l) const;
+  // Link l turned to hypothesis h, with everything hanging from it.
+  void swing(int l, const Hypotheses& hyps, int h, const Pose& T_world_cam, Posture& posture) const;
   // Where the links other than l and its subtree lie in the image (their
   // samples, widened): a template of l with most of its samples there lies
   // on their outlines, where it scores as well as on its own.
@@ -274,10 +296,10 @@ class Tracker {
   OutlineMask outlines_beside(const Pose& T_cam_world, const std::vector<Pose>& poses, int l) const;
   // The chain fit of `poses` on this frame's edges, with the configuration's parameters.
   ChainAlignResult fit_chain(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
-                             std::vector<Pose>& poses) const;
+                             Posture& posture) const;
   // reacquire_descend: the links below l re-aimed in turn, from the base outwards.
   void descend(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ, int l,
-               std::vector<Pose>& poses);
+               Posture& posture);
 
   Arm arm_;
   Camera camera_;
@@ -285,6 +307,8 @@ class Tracker {
   EdgeExtractor edges_;
   TemplateEngine engine_;
   std::vector<Pose> poses_, previous_;
+  Eigen::VectorXd q_, q_previous_;        // typed joints: the last two frames' joint positions
+  Pose T_world_root_ = Pose::Identity();  // typed joints: the root frame (fixed from reset on)
   std::vector<double> untracked_s_;  // time since each link was last tracked (or bridged)
   // Whether each link's pose was found by the image rather than guessed:
   // false from the frame a link is not tracked until re-acquisition's cone

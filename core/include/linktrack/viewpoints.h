@@ -43,4 +43,11 @@ std::vector<Pose> viewpoint_hypotheses(const Pose& T_cam_link_predicted, const E
 std::vector<Pose> joint_cone_hypotheses(const Pose& T_cam_link, const Link& link, const Eigen::Vector3d& parent_axis,
                                         double max_bend_deg, double step_deg);
 
+// The same for a link of an arm with typed joints: the values of its joint
+// group (the dofs `group`, Kinematics::group_dofs) on a grid within their
+// limits and within max_deg of where they are (angles step_deg apart; a
+// prismatic dof in ten steps over its range). The first is where they are (from q).
+std::vector<Eigen::VectorXd> joint_group_grid(const Kinematics& kinematics, const std::vector<int>& group,
+                                              const Eigen::VectorXd& q, double step_deg, double max_deg);
+
 }  // namespace linktrack
