@@ -13,10 +13,15 @@ std::vector<double> joint_levers(const Arm& arm, const std::vector<Pose>& F) {
   const std::vector<JointMotion> m = k.motions(F);
   const std::vector<Pose> L = k.link_poses_of_frames(F);
   std::vector<double> lever(k.num_dofs(), 0.01);
-  for (int l = 0; l < arm.num_links(); ++l)
+  for (int l = 0; l < arm.num_links(); ++l) {
+    // The link's joint points and its mesh box's corners: a roll joint moves the links it carries by their width.
+    const Link& link = arm.links()[l];
+    const Eigen::Vector3d lo = link.mesh->bbox_min().cast<double>(), hi = link.mesh->bbox_max().cast<double>();
+    std::vector<Eigen::Vector3d> pts{link.proximal, link.distal};
+    for (int c = 0; c < 8; ++c) pts.emplace_back(c & 1 ? hi.x() : lo.x(), c & 2 ? hi.y() : lo.y(), c & 4 ? hi.z() : lo.z());
     for (int d : k.link_dofs(l))
-      for (const Eigen::Vector3d& p : {arm.links()[l].proximal, arm.links()[l].distal})
-        lever[d] = std::max(lever[d], m[d].velocity(L[l] * p).norm());
+      for (const Eigen::Vector3d& p : pts) lever[d] = std::max(lever[d], m[d].velocity(L[l] * p).norm());
+  }
   return lever;
 }
 

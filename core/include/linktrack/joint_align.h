@@ -31,8 +31,8 @@ ChainAlignResult align_joints(const TemplateEngine& engine, const Arm& arm, cons
                               double occlusion_margin_m = 0.004, const cv::Mat* edges = nullptr,
                               const cv::Mat* direction = nullptr);
 
-// Per dof: how far (metres) a unit of it moves the farthest joint point of
-// the links it carries, at least 1 cm (the prior's and the step's scale).
+// Per dof: how far (metres) a unit of it moves the farthest joint point or
+// mesh-box corner of the links it carries, at least 1 cm (the prior's and the step's scale).
 std::vector<double> joint_levers(const Arm& arm, const std::vector<Pose>& frame_poses);
 
 }  // namespace linktrack
