@@ -44,20 +44,12 @@
 #include "linktrack/edges.h"
 #include "linktrack/pose.h"
 #include "linktrack/refine.h"
+#include "linktrack/rig.h"
 #include "linktrack/sequence.h"
 #include "linktrack/template_engine.h"
 #include "linktrack/viewpoints.h"
 
 namespace linktrack {
-
-// Geometry of the camera rig (step 5): the camera runs on a ring of
-// `ring_radius_m` around the body's vertical axis (world z) at height
-// `ring_height_m`, and pitches within [pitch_min_deg, pitch_max_deg].
-struct RigParams {
-  double ring_radius_m = 0.36;
-  double ring_height_m = -0.12;
-  double pitch_min_deg = -10.0, pitch_max_deg = 80.0;
-};
 
 // The refinement's budget per frame: a few milliseconds (the evaluations
 // count, not wall-clock time, so results do not depend on the machine's
@@ -190,14 +182,6 @@ struct TrackerConfig {
   static TrackerConfig from_file(const std::string& path);
 };
 
-// The rig setting that keeps the arm's main part in view (step 5).
-struct RigSuggestion {
-  double ring_angle_deg = 0, pitch_deg = 0;
-  double in_view_fraction = 0;  // of the arm's joint points, seen from the suggested pose
-};
-RigSuggestion suggest_rig(const Arm& arm, const std::vector<Pose>& T_world_link, const Camera& camera,
-                          const RigParams& rig, double current_ring_angle_deg);
-
 struct StepTimings {
   double edges_ms = 0, predict_ms = 0, match_ms = 0, align_ms = 0, reacquire_ms = 0, fill_ms = 0, refine_ms = 0, total_ms = 0;
   EngineTimings engine;
@@ -264,6 +248,9 @@ class Tracker {
              const ViewpointGrid& grid, std::vector<Pose>& best, std::vector<bool>& tracked,
              std::vector<double>& scores, std::vector<int>& inliers, TrackStep& out, const OcclusionImage* occ);
 
+  // The state test (link_state.cpp): link l at T_world_link still scores
+  // as a tracked link (and, for a tube wide enough, along its contour).
+  bool sits_well(int l, const Pose& T_world_link, const EdgeResult& edges, const Pose& T_cam_world) const;
   // A template's truncated chamfer score, oriented as the engine's when asked (and the edges have directions).
   ChamferScore chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges, bool oriented) const;
   // Re-acquisition (see TrackerConfig::reacquire); marks the links it moved
