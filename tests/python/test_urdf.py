@@ -121,3 +121,26 @@ def test_step_gives_joints_in_the_tracker_order(snake_urdf_seq):
     np.testing.assert_allclose(seq.arm.kinematics.forward(s["joints"]), s["poses"], atol=1e-9)
     cone = lt.Tracker(lt.Arm.load(os.path.join(SNAKE, "arm", "arm.json")), seq.camera)
     assert cone.joint_names == []
+
+
+def test_cli_track_video_with_a_urdf_arm(tmp_path):
+    src = _need(IIWA)
+    seq = lt.Sequence.open(src)
+    video = str(tmp_path / "clip.avi")
+    frames = 5
+    writer = lt._core.VideoWriter(video, seq.fps, seq.camera.width, seq.camera.height)
+    for f in range(frames):
+        writer.write(seq.image(f))
+    writer.close()
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "linktrack.cli", "track", video, "--arm", os.path.join(src, "arm", "robot.urdf"),
+                        "--calibration", os.path.join(src, "sequence.json"),
+                        "--initial-poses", os.path.join(src, "initial_link_poses.json"),
+                        "--camera-poses", os.path.join(src, "camera_poses.txt"), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    names, got_frames, q = _read_joints(str(out / "joints.csv"))
+    assert names == seq.arm.kinematics.dof_names and list(got_frames) == list(range(frames))
+    _, _, gq = _read_joints(seq.ground_truth_joints)
+    # The first four joints (the big links, in view) within a few degrees through the video codec.
+    assert np.median(np.degrees(np.abs(q[:, :4] - gq[:frames, :4]))) < 4.0
