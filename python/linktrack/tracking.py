@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from . import _core
+from .rosbag_source import is_bag
 
 OUTPUT_FILES = ("status.csv", "rig.csv", "timings.csv", "config.json")
 STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "reacquire_ms", "fill_ms", "refine_ms", "total_ms",
@@ -92,8 +93,10 @@ def _write_outputs(out_dir, names, frames, poses, states, scores, inliers, rigs,
         f.write(config_json + "\n")
 
 
-def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet, total, first_frame=0):
-    """Steps the tracker over (frame, image) pairs; writes outputs; returns the result dict."""
+def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet, total, first_frame=0, sinks=()):
+    """Steps the tracker over (frame, image) pairs, or (frame, image or None, problem, T_world_camera,
+    stamp_ns) tuples from a frame source; writes outputs; returns the result dict. Each of `sinks` gets
+    write(frame, stamp_ns, image, T_world_camera, step) per frame and close() at the end."""
     poses = {n: [] for n in names}
     states = {n: [] for n in names}
     scores = {n: [] for n in names}
@@ -104,13 +107,16 @@ def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet
     bar = _progress(total, "tracking", quiet)
     t0 = time.perf_counter()
     try:
-        for i, (frame, image) in enumerate(images):
+        for i, item in enumerate(images):
+            frame, image = item[0], item[1]
+            T_world_camera = item[3] if len(item) > 3 else camera_poses(frame)
+            stamp_ns = item[4] if len(item) > 4 else int(round(frame / fps * 1e9))
             if image is None:
                 # An unreadable frame: the tracker reports it and carries on.
-                step = tracker.step(_blank_like(tracker), camera_poses(frame))
-                problems.append((frame, "the image could not be read"))
+                step = tracker.step(_blank_like(tracker), T_world_camera)
+                problems.append((frame, item[2] if len(item) > 2 and item[2] else "the image could not be read"))
             else:
-                step = tracker.step(image, camera_poses(frame))
+                step = tracker.step(image, T_world_camera)
                 if not step["frame_ok"]:
                     problems.append((frame, step["problem"]))
             frames.append(frame)
@@ -129,6 +135,8 @@ def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet
                     overlay = _Overlay(overlay_path, fps, base.shape[1], base.shape[0])
                 caption = f"frame {frame}  {step['timings']['total_ms']:.1f} ms"
                 overlay.write(frame, _core.draw_overlay(base, step["contours"], step["states"], names, caption))
+            for sink in sinks:
+                sink.write(frame, stamp_ns, image if image is not None else _blank_like(tracker), T_world_camera, step)
             if bar is not None:
                 bar.update(1)
     finally:
@@ -136,6 +144,8 @@ def _run(tracker, names, images, camera_poses, fps, out_dir, overlay_path, quiet
             bar.close()
         if overlay is not None:
             overlay.close()
+        for sink in sinks:
+            sink.close()
     elapsed = time.perf_counter() - t0
     if out_dir:
         _write_outputs(out_dir, names, frames, poses, states, scores, inliers, rigs, timings, fps, tracker.config,
@@ -161,12 +171,13 @@ def _blank_like(tracker):
     return np.zeros((cam.height, cam.width, 3), np.uint8)
 
 
-def track_sequence(path, out_dir=None, config=None, overlay=None, frames=None, quiet=True):
+def track_sequence(path, out_dir=None, config=None, overlay=None, frames=None, quiet=True, sinks=()):
     """Tracks a sequence in the shared format; returns the result dict (see the module doc).
 
     config: None, a dict, a JSON string or a JSON file path. frames: an optional
     (start, stop) range. Writes the tracking output to out_dir when given, and
     an overlay video (.avi/.mp4) or image folder when `overlay` is given.
+    sinks: callables tracker -> per-frame sink (see _run), e.g. a bag writer or a Rerun view.
     """
     seq = _core.Sequence.open(os.fspath(path))
     tracker = _core.Tracker(seq.arm, seq.camera, config)
@@ -190,9 +201,44 @@ def track_sequence(path, out_dir=None, config=None, overlay=None, frames=None, q
                 yield i, None
 
     result = _run(tracker, seq.arm.link_names, images(), lambda i: cam_poses[i], seq.fps, out_dir, overlay, quiet,
-                  stop - start, start)
+                  stop - start, start, [make(tracker) for make in sinks])
     result["sequence"] = seq
     return result
+
+
+def track_source(source, arm, initial_poses, out_dir=None, config=None, overlay=None, quiet=True, sinks=()):
+    """Tracks the frames of a frame source from its frame 0 on; returns the result dict.
+
+    source: an object with camera, fps, frames and iteration over (frame,
+    image or None, problem, T_world_camera, stamp_ns), such as
+    rosbag_source.BagSource. arm: linktrack.Arm; initial_poses: dict link ->
+    (4, 4) T_world_link at frame 0. The rest as for track_sequence."""
+    tracker = _core.Tracker(arm, source.camera, config)
+    tracker.reset(initial_poses, 0, source.fps)
+    return _run(tracker, arm.link_names, iter(source), None, source.fps, out_dir, overlay, quiet, source.frames, 0,
+                [make(tracker) for make in sinks])
+
+
+def _load_arm(path):
+    # arm.json, or (where the core reads it) a URDF.
+    load = getattr(_core.Arm, "from_file", None) or _core.Arm.from_json
+    return load(path)
+
+
+def _sinks(args, ground_truth=None):
+    """Per-frame sinks the command line asked for (--out-bag, --rerun, --rerun-save), as tracker -> sink."""
+    out = []
+    if getattr(args, "out_bag", None):
+        from .rosbag_writer import BagWriter
+        BagWriter.check_target(args.out_bag)
+        out.append(lambda tracker: BagWriter(args.out_bag, tracker, getattr(args, "world_frame", None) or "world",
+                                             getattr(args, "camera_frame", None) or "camera"))
+    if getattr(args, "rerun", False) or getattr(args, "rerun_save", None):
+        from .rerun_view import RerunView
+        RerunView.check_available()
+        out.append(lambda tracker: RerunView(tracker, spawn=args.rerun, save=args.rerun_save,
+                                             ground_truth=ground_truth))
+    return out
 
 
 def _load_pose_source(args, fps):
@@ -237,13 +283,28 @@ def run_cli(args) -> int:
     src = args.source
     if not (os.path.exists(src) or src.isdigit()):
         raise FileNotFoundError(f"{src}: not found (expected a sequence folder, a video file or a camera index)")
-    if os.path.isdir(src) or src.endswith("sequence.json"):
+    if (os.path.isdir(src) and not is_bag(src)) or src.endswith("sequence.json"):
         frames = None
         if args.frames:
             a, _, b = args.frames.partition(":")
             frames = (int(a or 0), int(b)) if b else (int(a or 0), _core.Sequence.open(src).frames)
-        res = track_sequence(src, args.out, config, args.overlay, frames, quiet=args.quiet)
+        gt = _core.Sequence.open(src).ground_truth if (args.rerun or args.rerun_save) else None
+        res = track_sequence(src, args.out, config, args.overlay, frames, quiet=args.quiet, sinks=_sinks(args, gt))
         seq = res["sequence"]
+    elif is_bag(src):
+        from .rosbag_source import BagSource
+        missing = [o for o, v in (("--image-topic", args.image_topic), ("--camera-info-topic", args.camera_info_topic),
+                                  ("--world-frame", args.world_frame), ("--camera-frame", args.camera_frame),
+                                  ("--arm", args.arm), ("--initial-poses", args.initial_poses)) if not v]
+        if missing:
+            raise ValueError(f"{src}: a ROS bag needs {', '.join(missing)}")
+        arm = _load_arm(args.arm)
+        with open(args.initial_poses) as f:
+            init = {k: np.array(v, float) for k, v in json.load(f).items()}
+        with BagSource(src, args.image_topic, args.camera_info_topic, args.world_frame, args.camera_frame,
+                       args.fps) as bag:
+            res = track_source(bag, arm, init, args.out, config, args.overlay, args.quiet, _sinks(args))
+        seq = None
     else:
         if not (args.arm and args.calibration and args.initial_poses):
             raise ValueError("a video or camera needs --arm, --calibration and --initial-poses")
@@ -266,7 +327,8 @@ def run_cli(args) -> int:
                     return
                 yield i, im
                 i += 1
-        res = _run(tracker, arm.link_names, images(), poses_of, fps, args.out, args.overlay, args.quiet, limit)
+        res = _run(tracker, arm.link_names, images(), poses_of, fps, args.out, args.overlay, args.quiet, limit,
+                   sinks=[make(tracker) for make in _sinks(args)])
         seq = None
     n = len(res["frames"])
     fps_run = n / res["elapsed_s"] if res["elapsed_s"] > 0 else float("nan")
@@ -280,6 +342,10 @@ def run_cli(args) -> int:
         print(f"output: {os.path.abspath(args.out)} (one TUM file per link, status.csv, rig.csv, timings.csv)")
     if args.overlay:
         print(f"overlay: {os.path.abspath(args.overlay)}")
+    if args.out_bag:
+        print(f"ROS 2 bag: {os.path.abspath(args.out_bag)}")
+    if args.rerun_save:
+        print(f"Rerun recording: {os.path.abspath(args.rerun_save)}")
     if seq is not None and seq.ground_truth is not None and args.out:
         from . import evaluation
         r = evaluation.evaluate(seq, args.out, predicted_frames_only=True)
@@ -291,8 +357,10 @@ def register(sub) -> None:
     p = sub.add_parser("track", help="track every link of an arm through a sequence, a video or a camera",
                        description="Tracks every link of the arm. SOURCE is a sequence folder in the shared "
                                    "format, a video file or a camera index (then --arm, --calibration, "
-                                   "--initial-poses and a camera-pose source are needed).")
-    p.add_argument("source", nargs="?", metavar="SOURCE", help="sequence folder, video file or camera index")
+                                   "--initial-poses and a camera-pose source are needed), or a ROS bag (a ROS 2 "
+                                   "bag folder or a ROS 1 .bag: then --image-topic, --camera-info-topic, "
+                                   "--world-frame, --camera-frame, --arm and --initial-poses).")
+    p.add_argument("source", nargs="?", metavar="SOURCE", help="sequence folder, video file, camera index or ROS bag")
     p.add_argument("--out", metavar="OUT_DIR", help="tracking output folder (TUM per link, status.csv, ...)")
     p.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; missing keys keep their defaults)")
     p.add_argument("--print-config", action="store_true", help="print the configuration (defaults, or --config's) and exit")
@@ -305,7 +373,18 @@ def register(sub) -> None:
     p.add_argument("--initial-poses", help="JSON: link name -> 4x4 T_world_link at the first frame")
     p.add_argument("--camera-poses", help="TUM file of T_world_camera per frame")
     p.add_argument("--camera-pose", help="JSON 4x4 T_world_camera for a fixed camera")
-    p.add_argument("--fps", type=float, help="frame rate of a video or camera (default: the video's, else 30)")
+    p.add_argument("--fps", type=float, help="frame rate of a video, camera or bag (default: the video's, the bag's "
+                                             "mean image rate, else 30)")
     p.add_argument("--max-frames", type=int, help="stop after this many frames (video or camera)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    r = p.add_argument_group("ROS bags (SOURCE a ROS 2 bag folder or a ROS 1 .bag; the 'ros' extra)")
+    r.add_argument("--image-topic", help="sensor_msgs/Image (rgb8, bgr8, mono8) or CompressedImage topic")
+    r.add_argument("--camera-info-topic", help="sensor_msgs/CameraInfo topic (the first message is the camera)")
+    r.add_argument("--world-frame", help="tf frame of the world (the platform)")
+    r.add_argument("--camera-frame", help="tf frame of the camera: its optical frame (z forward, x right, y down)")
+    r.add_argument("--out-bag", metavar="PATH", help="also write the result as a ROS 2 bag (MCAP): tf per link, "
+                                                     "joint states, the overlay image")
+    v = p.add_argument_group("Rerun view (the 'rerun' extra)")
+    v.add_argument("--rerun", action="store_true", help="show the run in the Rerun viewer (spawned)")
+    v.add_argument("--rerun-save", metavar="RRD", help="write the Rerun recording to this .rrd file")
     p.set_defaults(func=run_cli)
