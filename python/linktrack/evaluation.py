@@ -447,6 +447,9 @@ def run_cli(args) -> int:
     import time
     t0 = time.perf_counter()
     seq = open_sequence(args.sequence)
+    if args.rerun or args.rerun_save:
+        from .rerun_view import RerunView
+        RerunView.check_available()
     if args.baseline:
         if args.prediction:
             raise ValueError("give either PRED_DIR or --baseline, not both")
@@ -457,6 +460,8 @@ def run_cli(args) -> int:
         result = evaluate_poses(seq, poses, states, prediction=f"baseline:{args.baseline}")
     elif args.prediction:
         result = evaluate(seq, args.prediction, predicted_frames_only=args.predicted_frames_only)
+        if args.rerun or args.rerun_save:
+            poses, states = read_prediction(args.prediction, seq)
     else:
         raise ValueError("missing PRED_DIR (a tracking output folder) or --baseline MODE")
     print(f"sequence {seq.dir}: {result['frames']} frames, prediction {result['prediction']}")
@@ -467,6 +472,11 @@ def run_cli(args) -> int:
     if args.plots:
         from .plots import write_report
         print(f"plots and report written to {write_report(result, args.plots)}")
+    if args.rerun or args.rerun_save:
+        from .rerun_view import log_evaluation
+        log_evaluation(seq, poses, states, spawn=args.rerun, save=args.rerun_save)
+        if args.rerun_save:
+            print(f"Rerun recording written to {args.rerun_save}")
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -488,5 +498,7 @@ def register(sub) -> None:
     p.add_argument("--predicted-frames-only", action="store_true",
                    help="judge only the frames the output has (default: every frame; absent ones are missing)")
     p.add_argument("--json", metavar="FILE", help="write every figure to a JSON file")
+    p.add_argument("--rerun", action="store_true", help="show estimate and truth over time in the Rerun viewer")
+    p.add_argument("--rerun-save", metavar="RRD", help="write that Rerun recording to an .rrd file")
     p.add_argument("--plots", metavar="DIR", help="write PNG plots of the errors over time and report.md")
     p.set_defaults(func=run_cli)
