@@ -605,9 +605,24 @@ def _add_row(row: dict, path: str, base_cfg: str | None, rows: list, progress) -
         progress(row)
 
 
+def _accuracy_task(spec: dict, path: str, frames: int, width: int, height: int, cfg: str,
+                   base_cfg: str | None) -> dict:
+    """One sequence of the set: generated when missing, tracked, evaluated (a task of batch.run_tasks)."""
+    from . import synth
+    if not os.path.isfile(os.path.join(path, "sequence.json")):
+        synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
+    r, o, _ = _track_and_evaluate(path, cfg)
+    row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
+               out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
+               step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
+    if base_cfg is not None:
+        row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
+    return row
+
+
 def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, config: str | None = None,
                    cache: str | None = None, width: int = 640, height: int = 480, progress=None,
-                   baseline: str | None = None) -> dict:
+                   baseline: str | None = None, ray: str | None = None) -> dict:
     """Tracks `sequences` generated sequences (ACCURACY_SET in turn, seeds seed, seed+1, ...).
 
     cache: a folder that keeps the generated sequences, so that another
@@ -621,35 +636,43 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
     t_median_mm, out_of_view_add_mm, step_ms, and with a baseline
     baseline_success), mean_success, stderr_success, config; with a
     baseline also baseline, paired (mean and standard error of success -
-    baseline_success, sequences better, worse).
+    baseline_success, sequences better, worse). ray: run the sequences as
+    Ray tasks (see batch: "local" or a cluster's address). A sequence that
+    fails gives a row with its error and no figures; the others go on.
     """
-    from . import synth
+    from .batch import run_tasks
     if sequences < 1 or frames < 2:
         raise ValueError(f"bench accuracy: need at least 1 sequence of at least 2 frames, got {sequences} x {frames}")
     cfg, base_cfg = _configs(config, baseline)
     root = cache or tempfile.mkdtemp(prefix="linktrack-bench-accuracy-")
-    rows = []
+    specs = _accuracy_specs(sequences, seed)
+    tasks = []
+    for spec in specs:
+        name = f"{spec['scenario'].replace(',', '+')}-{spec['links']}links-seed{spec['seed']}-{frames}f-{width}x{height}"
+        tasks.append((spec, os.path.join(root, name), frames, width, height, cfg, base_cfg))
+
+    def finished(i, row):
+        if "error" in row and "success" not in row:
+            row = dict(specs[i], dir=tasks[i][1], success=None, t_median_mm=None, out_of_view_add_mm=None,
+                       step_ms=None, error=row["error"])
+        rows_by_index[i] = row
+        if progress:
+            progress(row)
+
+    rows_by_index = {}
     try:
-        for spec in _accuracy_specs(sequences, seed):
-            name = f"{spec['scenario'].replace(',', '+')}-{spec['links']}links-seed{spec['seed']}-{frames}f-{width}x{height}"
-            path = os.path.join(root, name)
-            if not os.path.isfile(os.path.join(path, "sequence.json")):
-                synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
-            r, o, _ = _track_and_evaluate(path, cfg)
-            row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
-                       out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
-                       step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
-            _add_row(row, path, base_cfg, rows, progress)
+        run_tasks(_accuracy_task, tasks, ray=ray, on_result=finished)
     finally:
         if cache is None:
             shutil.rmtree(root, ignore_errors=True)
+    rows = [rows_by_index[i] for i in range(len(tasks))]
     mean, stderr = _mean_stderr([r["success"] for r in rows
                                  if r["success"] is not None and np.isfinite(r["success"])])
     out = {"rows": rows, "config": config or "defaults", "frames": frames, "machine": machine(),
            "mean_success": mean, "stderr_success": stderr}
     if base_cfg is not None:
         d = np.array([r["success"] - r["baseline_success"] for r in rows
-                      if r["success"] is not None and r["baseline_success"] is not None], float)
+                      if r["success"] is not None and r.get("baseline_success") is not None], float)
         mean, stderr = _mean_stderr(d)
         out["baseline"] = baseline
         out["paired"] = {"n": int(d.size), "mean": mean, "stderr": stderr,
@@ -665,6 +688,8 @@ def _accuracy_row(r: dict) -> str:
             f"{num(r['out_of_view_add_mm'], '.1f'):>12}{num(r['step_ms'], '.1f'):>9}")
     if "baseline_success" in r:
         line += f"{_pct(r['baseline_success']):>11}"
+    if r.get("error"):
+        line += f"  failed: {r['error']}"
     return line
 
 
@@ -685,7 +710,8 @@ def run_accuracy(args: argparse.Namespace) -> int:
     header = _accuracy_header(bool(args.baseline))
     print(header, flush=True)
     r = bench_accuracy(args.sequences, args.frames, args.seed, args.config, args.cache,
-                       progress=lambda row: print(_accuracy_row(row), flush=True), baseline=args.baseline)
+                       progress=lambda row: print(_accuracy_row(row), flush=True), baseline=args.baseline,
+                       ray=args.ray)
     print("-" * len(header.splitlines()[0]))
     if r["mean_success"] is not None:
         se = "" if r["stderr_success"] is None else f" +- {100 * r['stderr_success']:.1f} (standard error)"
@@ -733,6 +759,7 @@ def run_spread(args: argparse.Namespace) -> int:
 # Command line
 
 def register(sub) -> None:
+    from .batch import add_ray_argument
     p = sub.add_parser("bench", help="benchmarks: the template engine, the tracker, its accuracy",
                        description="Benchmarks behind the speed claims. Results are checked before they are timed.")
     p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
@@ -778,6 +805,7 @@ def register(sub) -> None:
     a.add_argument("--seed", type=int_at_least(0), default=1000, help="first seed (default 1000)")
     a.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
     a.add_argument("--cache", metavar="DIR", help="keep the generated sequences here and reuse them")
+    add_ray_argument(a)
     a.add_argument("--baseline", metavar="FILE",
                    help="a second configuration (JSON, or 'defaults') tracked on the same sequences: prints the "
                         "paired difference in success with its standard error")

@@ -5,9 +5,10 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from . import bench, demo, evaluation, synth, tracking, templates_export
+    from . import batch, bench, demo, evaluation, synth, tracking, templates_export
     demo.register(sub)
     tracking.register(sub)
+    batch.register(sub)
     synth.register(sub)
     evaluation.register(sub)
     templates_export.register(sub)
