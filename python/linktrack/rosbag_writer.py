@@ -48,8 +48,8 @@ class BagWriter:
         self.path = os.fspath(path)
         self.world_frame, self.camera_frame = world_frame, camera_frame
         self.names = list(tracker.arm.link_names)
-        # Joint names where the tracker has them (URDF arms); none for cone-model arms.
-        self.joint_names = list(tracker.joint_names()) if hasattr(tracker, "joint_names") else []
+        # The moving joints of a URDF arm; none for a cone-model arm.
+        self.joint_names = list(getattr(tracker, "joint_names", None) or [])
         self.overlay = overlay
         self.ts = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
         T = self.ts.types

@@ -219,12 +219,6 @@ def track_source(source, arm, initial_poses, out_dir=None, config=None, overlay=
                 [make(tracker) for make in sinks])
 
 
-def _load_arm(path):
-    # arm.json, or (where the core reads it) a URDF.
-    load = getattr(_core.Arm, "from_file", None) or _core.Arm.from_json
-    return load(path)
-
-
 def _sinks(args, ground_truth=None):
     """Per-frame sinks the command line asked for (--out-bag, --rerun, --rerun-save), as tracker -> sink."""
     out = []
@@ -298,7 +292,7 @@ def run_cli(args) -> int:
                                   ("--arm", args.arm), ("--initial-poses", args.initial_poses)) if not v]
         if missing:
             raise ValueError(f"{src}: a ROS bag needs {', '.join(missing)}")
-        arm = _load_arm(args.arm)
+        arm = _core.Arm.load(args.arm)
         with open(args.initial_poses) as f:
             init = {k: np.array(v, float) for k, v in json.load(f).items()}
         with BagSource(src, args.image_topic, args.camera_info_topic, args.world_frame, args.camera_frame,

@@ -73,12 +73,13 @@ def read_tum(path, fps):
     return poses
 
 
-def convert(seq_dir, bag_path, storage="mcap", encoding="rgb8", compressed=False, ros1=False, tf_from_frame=0):
-    """Writes the sequence as a bag; returns the topic names. tf_from_frame > 0 leaves the rig's tf out
-    before that frame (those images have no T_world_camera)."""
+def convert(seq_dir, bag_path, storage="mcap", encoding="rgb8", compressed=False, ros1=False, tf_from_frame=0,
+            frames=None):
+    """Writes the sequence (its first `frames` frames, if given) as a bag; returns the topic names.
+    tf_from_frame > 0 leaves the rig's tf out before that frame (those images have no T_world_camera)."""
     from rosbags.typesys import Stores, get_typestore
     meta = json.load(open(os.path.join(seq_dir, "sequence.json")))
-    fps, n, cam = meta["fps"], meta["frames"], meta["camera"]
+    fps, n, cam = meta["fps"], min(meta["frames"], frames or meta["frames"]), meta["camera"]
     T_world_cam = read_tum(os.path.join(seq_dir, meta["camera_poses"]), fps)
     T_link_opt = np.eye(4)
     T_link_opt[:3, :3] = R_LINK_OPTICAL

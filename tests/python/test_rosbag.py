@@ -208,4 +208,32 @@ def test_out_bag_holds_one_tf_message_per_frame_with_every_link(seq, tmp_path, c
             R = linktrack.tf_tree.quat_to_matrix([q.x, q.y, q.z, q.w])
             assert np.allclose(R, T[:3, :3], atol=1e-5)
     assert images[0].encoding == "rgb8" and (images[0].width, images[0].height) == (200, 150)
-    assert ("/linktrack/joint_states" in topics) == hasattr(linktrack.Tracker, "joint_names")
+    assert "/linktrack/joint_states" not in topics  # a cone-model arm has no joints
+
+
+def test_out_bag_of_a_urdf_arm_holds_its_joint_states(tmp_path, capsys):
+    from conftest import SHARED
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    sample = os.path.join(SHARED, "data", "sample-iiwa")
+    if not os.path.isfile(os.path.join(sample, "arm", "robot.urdf")):
+        pytest.skip("../shared is absent: no URDF sample")
+    bag = str(tmp_path / "run")
+    seq_to_bag.convert(sample, bag, frames=3)
+    res_bag = tmp_path / "result"
+    argv = ["track", bag, "--image-topic", TOPICS["image"], "--camera-info-topic", TOPICS["info"],
+            "--world-frame", "world", "--camera-frame", "camera_optical",
+            "--arm", os.path.join(sample, "arm", "robot.urdf"),
+            "--initial-poses", os.path.join(sample, "initial_link_poses.json"),
+            "--out", str(tmp_path / "out"), "--out-bag", str(res_bag), "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    lines = open(tmp_path / "out" / "joints.csv").read().splitlines()
+    names = lines[0].split(",")[1:]
+    q = np.array([[float(x) for x in l.split(",")[1:]] for l in lines[1:]])
+    with AnyReader([Path(res_bag)]) as r:
+        conns = [c for c in r.connections if c.topic == "/linktrack/joint_states"]
+        msgs = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages(connections=conns)]
+    assert len(msgs) == 3 and names
+    for i, m in enumerate(msgs):
+        assert list(m.name) == names
+        assert np.allclose(m.position, q[i], atol=1e-8)  # joints.csv has 9 decimals
