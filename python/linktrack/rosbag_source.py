@@ -121,6 +121,11 @@ def _image_size(msg, msgtype: str, where: str) -> tuple[int, int]:
 class BagSource:
     """The frames of one image topic of a bag (see the module doc)."""
 
+    @staticmethod
+    def check_available() -> None:
+        """MissingExtra (one line, naming the 'ros' extra) when rosbags is not installed."""
+        require("rosbags.highlevel", "ros", "reading a ROS bag")
+
     def __init__(self, path, image_topic: str, camera_info_topic: str, world_frame: str, camera_frame: str,
                  fps: float | None = None):
         highlevel = require("rosbags.highlevel", "ros", "reading a ROS bag")

@@ -287,6 +287,7 @@ def run_cli(args) -> int:
         seq = res["sequence"]
     elif is_bag(src):
         from .rosbag_source import BagSource
+        BagSource.check_available()
         missing = [o for o, v in (("--image-topic", args.image_topic), ("--camera-info-topic", args.camera_info_topic),
                                   ("--world-frame", args.world_frame), ("--camera-frame", args.camera_frame),
                                   ("--arm", args.arm), ("--initial-poses", args.initial_poses)) if not v]
