@@ -76,6 +76,7 @@ def read_tum(path, fps):
 def convert(seq_dir, bag_path, storage="mcap", encoding="rgb8", compressed=False, ros1=False, tf_from_frame=0,
             frames=None):
     """Writes the sequence (its first `frames` frames, if given) as a bag; returns the topic names.
+    compressed: False (sensor_msgs/Image), True (CompressedImage, PNG) or "original" (the files' bytes).
     tf_from_frame > 0 leaves the rig's tf out before that frame (those images have no T_world_camera)."""
     from rosbags.typesys import Stores, get_typestore
     meta = json.load(open(os.path.join(seq_dir, "sequence.json")))
@@ -154,7 +155,12 @@ def convert(seq_dir, bag_path, storage="mcap", encoding="rgb8", compressed=False
                 put(c_tf, s, TF(transforms=[tf(s, "world", "rig", T @ np.linalg.inv(T_rig_opt))]))
             name = next(f for f in (f"{i:06d}.png", f"{i:06d}.jpg") if os.path.exists(os.path.join(image_dir, f)))
             path = os.path.join(image_dir, name)
-            if compressed:
+            if compressed == "original":  # the file's own bytes (PNG or JPEG), as a camera driver sends them
+                data = open(path, "rb").read()
+                msg = M["sensor_msgs/msg/CompressedImage"](header=header(stamp, "camera_optical"),
+                                                           format="png" if path.endswith(".png") else "jpeg",
+                                                           data=np.frombuffer(data, np.uint8))
+            elif compressed:
                 msg = M["sensor_msgs/msg/CompressedImage"](header=header(stamp, "camera_optical"), format="png",
                                                            data=np.frombuffer(_png_bytes(path), np.uint8))
             else:

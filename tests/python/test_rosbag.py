@@ -237,3 +237,22 @@ def test_out_bag_of_a_urdf_arm_holds_its_joint_states(tmp_path, capsys):
     for i, m in enumerate(msgs):
         assert list(m.name) == names
         assert np.allclose(m.position, q[i], atol=1e-8)  # joints.csv has 9 decimals
+
+
+def test_the_jpeg_sample_as_compressed_images_gives_the_folders_poses(tmp_path, capsys):
+    """The sample's JPEG files sent as they are (CompressedImage): decoded here as the folder reader
+    decodes them, so the poses are the same."""
+    from conftest import SAMPLE
+    if not os.path.isfile(os.path.join(SAMPLE, "sequence.json")):
+        pytest.skip("../shared is absent: no sample")
+    bag = str(tmp_path / "run")
+    topics = seq_to_bag.convert(SAMPLE, bag, compressed="original", frames=4)
+    argv = ["track", bag, "--image-topic", topics["image"], "--camera-info-topic", TOPICS["info"],
+            "--world-frame", "world", "--camera-frame", "camera_optical",
+            "--arm", os.path.join(SAMPLE, "arm", "arm.json"),
+            "--initial-poses", os.path.join(SAMPLE, "initial_link_poses.json"), "--out", str(tmp_path / "out"),
+            "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    linktrack.track_sequence(SAMPLE, out_dir=str(tmp_path / "ref"), frames=(0, 4))
+    for n in linktrack.Sequence.open(SAMPLE).arm.link_names:
+        assert open(tmp_path / "out" / f"{n}.txt").read() == open(tmp_path / "ref" / f"{n}.txt").read(), n
