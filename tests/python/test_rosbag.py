@@ -181,7 +181,6 @@ def test_bad_input_is_one_line_and_writes_nothing(seq, tmp_path, capsys):
 
 def test_out_bag_holds_one_tf_message_per_frame_with_every_link(seq, tmp_path, capsys):
     from rosbags.highlevel import AnyReader
-    from pathlib import Path
     bag = str(tmp_path / "run")
     seq_to_bag.convert(seq, bag)
     res_bag = tmp_path / "result"
