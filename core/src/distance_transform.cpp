@@ -14,6 +14,9 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
   const bool carry = at_edges != nullptr;
   const int W = edges.cols, H = edges.rows;
   constexpr int kNone = std::numeric_limits<int>::max();
+  // Squared distances above max_d2 are clamped (in whole pixels: they are integers).
+  const int max_d2 = static_cast<int>(std::min<double>(std::floor(static_cast<double>(max_distance) * max_distance),
+                                                       static_cast<double>(W) * W + static_cast<double>(H) * H));
   // Down each column (a band of columns at a time, row by row, for the
   // cache): squared distance to the nearest edge pixel in it, and its row.
   // Kept between calls: fresh pages for every frame cost more than the transform.
@@ -50,7 +53,9 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
           int best = r[x];
           if (below >= 0 && (best < 0 || below - y < y - best)) best = below;
           r[x] = best;
-          gy[x] = best < 0 ? kNone : (y - best) * (y - best);
+          // An edge pixel farther than max_distance down the column cannot be
+          // the nearest of a pixel within max_distance: left out.
+          gy[x] = best < 0 || (y - best) * (y - best) > max_d2 ? kNone : (y - best) * (y - best);
         }
       }
     }
@@ -82,7 +87,7 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
         z[k] = k == 0 ? -std::numeric_limits<float>::infinity() : s;
         z[k + 1] = std::numeric_limits<float>::infinity();
       }
-      if (k < 0) {  // no column has an edge pixel: the image has none
+      if (k < 0) {  // no edge pixel within max_distance of the row
         for (int x = 0; x < W; ++x) {
           out[x] = max_distance;
           if (carry) near[x] = cv::Vec2f(0.f, 0.f);
@@ -92,7 +97,13 @@ void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv:
       for (int x = 0, j = 0; x < W; ++x) {
         while (z[j + 1] < x) ++j;
         const int q = v[j];
-        out[x] = std::min(max_distance, std::sqrt(static_cast<float>((x - q) * (x - q) + gy[q])));
+        const int d2 = (x - q) * (x - q) + gy[q];
+        if (d2 > max_d2) {  // the envelope's parabolas are those within max_distance: the nearest may be another
+          out[x] = max_distance;
+          if (carry) near[x] = cv::Vec2f(0.f, 0.f);
+          continue;
+        }
+        out[x] = std::min(max_distance, std::sqrt(static_cast<float>(d2)));
         if (carry) near[x] = value[static_cast<size_t>(row_of[static_cast<size_t>(y) * W + q]) * W + q];
       }
     }

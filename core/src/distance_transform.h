@@ -13,9 +13,13 @@
 namespace linktrack::detail {
 
 // edges: CV_8U, non-zero on edge pixels. distance: CV_32F, pixels, clamped at
-// max_distance. at_edges: CV_32FC2, a value per edge pixel; `nearest` gets,
-// at every pixel, the value of its nearest edge pixel ((0, 0) when the image
-// has none). Both null: the distance only.
+// max_distance. at_edges: CV_32FC2, a value per edge pixel (only those are
+// read); `nearest` gets, at every pixel within max_distance of an edge, the
+// value of its nearest edge pixel (of equally near ones, that in the lowest
+// column, then the lowest row), elsewhere (0, 0). Both null: the distance only.
+// Only edge pixels within max_distance enter the row pass: the distances and
+// values within it are those of the unbounded transform, bit for bit (the
+// squared distances are integers, their order exact in float).
 void edge_distance_transform(const cv::Mat& edges, float max_distance, const cv::Mat* at_edges, cv::Mat& distance,
                              cv::Mat* nearest);
 

@@ -35,53 +35,142 @@ void check_params(const EdgeParams& p) {
   if (!std::isfinite(p.min_contrast) || p.min_contrast < 0) bad("min_contrast", "must be >= 0");
 }
 
+// Bands of rows for the parallel passes: a few per core (the cores of a
+// busy machine come and go), none thinner than 16 rows.
+int row_bands(int rows) { return std::max(1, std::min(rows / 16, 4 * cv::getNumThreads())); }
+cv::Range band(int b, int rows) {
+  const int n = row_bands(rows);
+  return cv::Range(b * rows / n, (b + 1) * rows / n);
+}
+
 // Groups the 8-connected pixels of a binary edge map and keeps the groups
-// of at least min_pixels pixels (255 in `kept`). A flood fill from each
-// unvisited edge pixel: it touches only edge pixels and their neighbours,
-// so it costs little on the ~10 % of pixels Canny marks (0.6 ms on the
-// sample frame, where cv::connectedComponentsWithStats took 1.5 ms and
-// cv::findContours 1.1-1.5 ms).
+// of at least min_pixels pixels (255 in `kept`). The rows are cut into
+// bands, one flood fill per band from each unvisited edge pixel (it touches
+// only edge pixels and their neighbours: little work on the ~10 % of pixels
+// Canny marks; cv::connectedComponentsWithStats and cv::findContours took
+// two to three times as long). The bands run in parallel; then the groups
+// that meet across a band's first row are joined (union-find), so the
+// groups, their sizes and `kept` are those of one fill over the whole image.
 void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixels, int& groups, int& dropped) {
   const int W = edges.cols, H = edges.rows, PW = W + 2;
-  // Padded copy: 1 = unvisited edge pixel, 0 = background or visited; the
-  // one-pixel frame of zeros removes the bounds checks from the walk.
-  std::vector<uint8_t> todo(static_cast<size_t>(PW) * (H + 2), 0);
-  for (int y = 0; y < H; ++y) {
-    const uint8_t* e = edges.ptr<uint8_t>(y);
-    uint8_t* t = &todo[static_cast<size_t>(y + 1) * PW + 1];
-    for (int x = 0; x < W; ++x) t[x] = e[x] != 0;
-  }
-  const int offsets[8] = {-PW - 1, -PW, -PW + 1, -1, 1, PW - 1, PW, PW + 1};
-  kept.create(H, W, CV_8U);
-  kept.setTo(0);
-  pixels = groups = dropped = 0;
-  std::vector<int> stack, members;
-  for (int y = 0; y < H; ++y) {
-    for (int x = 0; x < W; ++x) {
-      const int start = (y + 1) * PW + x + 1;
-      if (!todo[start]) continue;
-      todo[start] = 0;
-      stack.assign(1, start);
-      members.clear();
-      while (!stack.empty()) {
-        const int q = stack.back();
-        stack.pop_back();
-        members.push_back(q);
-        for (int o : offsets)
-          if (todo[q + o]) {
-            todo[q + o] = 0;
-            stack.push_back(q + o);
+  const int n_bands = row_bands(H);
+  // label: the group of each edge pixel (read only at edge pixels); a band's
+  // groups are numbered from its row offset times W, so labels never collide.
+  // (References: the workers below must see this thread's buffers, not their own.)
+  thread_local cv::Mat label_kept;
+  thread_local std::vector<int> size_kept;  // pixels per label (band-local groups)
+  cv::Mat& label = label_kept;
+  std::vector<int>& size = size_kept;
+  label.create(H, W, CV_32S);
+  size.resize(static_cast<size_t>(W) * H + 1);
+  std::vector<int> band_groups(n_bands);
+  auto band_rows = [&](int b) { return band(b, H); };
+  cv::parallel_for_(cv::Range(0, n_bands), [&](const cv::Range& bands) {
+    std::vector<uint8_t> todo;
+    std::vector<int> stack, members;
+    for (int b = bands.start; b < bands.end; ++b) {
+      const cv::Range rows = band_rows(b);
+      const int BH = rows.size();
+      // Padded copy of the band: 1 = unvisited edge pixel, 0 = background or
+      // visited; the frame of zeros removes the bounds checks from the walk
+      // and keeps it inside the band.
+      todo.assign(static_cast<size_t>(PW) * (BH + 2), 0);
+      for (int y = 0; y < BH; ++y) {
+        const uint8_t* e = edges.ptr<uint8_t>(rows.start + y);
+        uint8_t* t = &todo[static_cast<size_t>(y + 1) * PW + 1];
+        for (int x = 0; x < W; ++x) t[x] = e[x] != 0;
+      }
+      const int offsets[8] = {-PW - 1, -PW, -PW + 1, -1, 1, PW - 1, PW, PW + 1};
+      const int base = rows.start * W;
+      int next = base;
+      for (int y = 0; y < BH; ++y) {
+        for (int x = 0; x < W; ++x) {
+          const int start = (y + 1) * PW + x + 1;
+          if (!todo[start]) continue;
+          todo[start] = 0;
+          stack.assign(1, start);
+          members.clear();
+          while (!stack.empty()) {
+            const int q = stack.back();
+            stack.pop_back();
+            members.push_back(q);
+            for (int o : offsets)
+              if (todo[q + o]) {
+                todo[q + o] = 0;
+                stack.push_back(q + o);
+              }
           }
+          for (int q : members) label.at<int>(rows.start + q / PW - 1, q % PW - 1) = next;
+          size[next++] = static_cast<int>(members.size());
+        }
       }
-      if (static_cast<int>(members.size()) < min_pixels) {
-        ++dropped;
-        continue;
+      band_groups[b] = next - base;
+    }
+  });
+  // Join the groups that touch across each band's first row.
+  std::vector<int> parent;  // over the labels in use, by their rank in `ids`
+  std::vector<int> ids;
+  for (int b = 0; b < n_bands; ++b)
+    for (int i = 0; i < band_groups[b]; ++i) ids.push_back(band_rows(b).start * W + i);
+  std::vector<int> rank_of_first(n_bands);  // rank of a band's first label in `ids`
+  for (int b = 0, r = 0; b < n_bands; r += band_groups[b++]) rank_of_first[b] = r;
+  parent.resize(ids.size());
+  for (size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<int>(i);
+  // A label's rank: its band's first rank plus its offset within the band.
+  std::vector<int> band_of_row(H);
+  for (int b = 0; b < n_bands; ++b)
+    for (int y = band_rows(b).start; y < band_rows(b).end; ++y) band_of_row[y] = b;
+  auto rank_of = [&](int lab, int y) {
+    const int b = band_of_row[y];
+    return rank_of_first[b] + (lab - band_rows(b).start * W);
+  };
+  auto find = [&](int i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  for (int b = 1; b < n_bands; ++b) {
+    const int y = band_rows(b).start;
+    const uint8_t* e = edges.ptr<uint8_t>(y);
+    const uint8_t* up = edges.ptr<uint8_t>(y - 1);
+    const int* l = label.ptr<int>(y);
+    const int* lu = label.ptr<int>(y - 1);
+    for (int x = 0; x < W; ++x) {
+      if (!e[x]) continue;
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int xu = x + dx;
+        if (xu < 0 || xu >= W || !up[xu]) continue;
+        const int a = find(rank_of(l[x], y)), c = find(rank_of(lu[xu], y - 1));
+        if (a != c) parent[std::max(a, c)] = std::min(a, c);
       }
-      ++groups;
-      pixels += static_cast<int>(members.size());
-      for (int q : members) kept.at<uint8_t>(q / PW - 1, q % PW - 1) = 255;
     }
   }
+  std::vector<int> total(ids.size(), 0);
+  for (size_t i = 0; i < ids.size(); ++i) total[find(static_cast<int>(i))] += size[ids[i]];
+  pixels = groups = dropped = 0;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    if (find(static_cast<int>(i)) != static_cast<int>(i)) continue;
+    if (total[i] < min_pixels) {
+      ++dropped;
+    } else {
+      ++groups;
+      pixels += total[i];
+    }
+  }
+  // keep[rank]: the label's joined group is long enough.
+  std::vector<uint8_t> keep(ids.size());
+  for (size_t i = 0; i < ids.size(); ++i) keep[i] = total[find(static_cast<int>(i))] >= min_pixels ? 255 : 0;
+  cv::parallel_for_(cv::Range(0, n_bands), [&](const cv::Range& bands) {
+    for (int b = bands.start; b < bands.end; ++b) {
+      const cv::Range rows = band_rows(b);
+      const int first = rank_of_first[b] - rows.start * W;
+      for (int y = rows.start; y < rows.end; ++y) {
+        const uint8_t* e = edges.ptr<uint8_t>(y);
+        const int* l = label.ptr<int>(y);
+        uint8_t* k = kept.ptr<uint8_t>(y);
+        for (int x = 0; x < W; ++x) k[x] = e[x] ? keep[first + l[x]] : 0;
+      }
+    }
+  });
 }
 
 // Sets the pixels of m outside roi to v (those inside are written after).
@@ -132,22 +221,26 @@ EdgeExtractor::EdgeExtractor(const Camera& camera, const EdgeParams& params)
 namespace {
 
 // The unit tangent (along the edge) at each edge pixel, from the gradient
-// there; (0, 0) elsewhere. The buffer is kept between calls (fresh pages cost).
+// there. Only edge pixels are written: the transform reads the values of
+// edge pixels alone, so the rest is left as it was (clearing it cost as
+// much as the tangents). The buffer is kept between calls (fresh pages cost).
 const cv::Mat& edge_tangents(const cv::Mat& edges, const cv::Mat& dx, const cv::Mat& dy) {
   thread_local cv::Mat t;
   t.create(edges.size(), CV_32FC2);
-  t.setTo(cv::Scalar(0.f, 0.f));
-  for (int y = 0; y < edges.rows; ++y) {
-    const uchar* e = edges.ptr<uchar>(y);
-    const short* gx = dx.ptr<short>(y);
-    const short* gy = dy.ptr<short>(y);
-    cv::Vec2f* o = t.ptr<cv::Vec2f>(y);
-    for (int x = 0; x < edges.cols; ++x) {
-      if (!e[x]) continue;
-      const float len = std::hypot(static_cast<float>(gx[x]), static_cast<float>(gy[x]));
-      if (len > 0.f) o[x] = cv::Vec2f(-gy[x] / len, gx[x] / len);
+  cv::Mat& out = t;  // the workers write this thread's buffer
+  cv::parallel_for_(cv::Range(0, edges.rows), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      const uchar* e = edges.ptr<uchar>(y);
+      const short* gx = dx.ptr<short>(y);
+      const short* gy = dy.ptr<short>(y);
+      cv::Vec2f* o = out.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < edges.cols; ++x) {
+        if (!e[x]) continue;
+        const float len = std::hypot(static_cast<float>(gx[x]), static_cast<float>(gy[x]));
+        o[x] = len > 0.f ? cv::Vec2f(-gy[x] / len, gx[x] / len) : cv::Vec2f(0.f, 0.f);
+      }
     }
-  }
+  });
   return t;
 }
 
@@ -241,6 +334,13 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   else if (source.empty()) source = r.grey;
   // (The thread's buffers are only ever written by the calls that fill them,
   // never made to refer to the caller's images.)
+  // The blur is one call: OpenCV's 8-bit Gaussian rounds differently when
+  // called on bands of rows (a grey level here and there), and a grey level
+  // moves Canny's decisions. The gradient then runs in bands of rows on every
+  // core: a band is a view into the whole image, so Sobel reads the rows
+  // beyond it as one call on the whole does (OpenCV's borders replicate only
+  // at the edges of the underlying image), and its integer sums are the
+  // whole call's, bit for bit.
   cv::Mat smooth;  // from here on, images are the roi's size
   if (params_.blur_sigma > 0) {
     const int k = 2 * blur_half + 1;
@@ -252,36 +352,42 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
   // The gradient (also the edges' directions): the 3x3 Sobel of grey, or
   // of the strongest channel at each pixel.
   cv::Mat &dx = buf.dx, &dy = buf.dy;
-  if (smooth.channels() == 1) {
-    cv::Sobel(smooth, dx, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
-    cv::Sobel(smooth, dy, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
-  } else {
-    // Per pixel, the gradient of the channel where it is strongest (scaled
-    // to grey levels: the channels' weights in a grey image sum to one, so a
-    // channel's step counts like the same step in grey).
-    cv::Mat &dx3 = buf.dx3, &dy3 = buf.dy3;
-    cv::Sobel(smooth, dx3, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
-    cv::Sobel(smooth, dy3, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
-    dx.create(smooth.size(), CV_16SC1);
-    dy.create(smooth.size(), CV_16SC1);
-    cv::parallel_for_(cv::Range(0, smooth.rows), [&](const cv::Range& rows) {
+  dx.create(smooth.size(), CV_16SC1);
+  dy.create(smooth.size(), CV_16SC1);
+  const bool three = smooth.channels() != 1;
+  if (three) {
+    buf.dx3.create(smooth.size(), CV_16SC3);
+    buf.dy3.create(smooth.size(), CV_16SC3);
+  }
+  cv::parallel_for_(cv::Range(0, row_bands(smooth.rows)), [&](const cv::Range& bands) {
+    for (int b = bands.start; b < bands.end; ++b) {
+      const cv::Range rows = band(b, smooth.rows);
+      const cv::Mat in = smooth.rowRange(rows);
+      cv::Mat gx = (three ? buf.dx3 : dx).rowRange(rows), gy = (three ? buf.dy3 : dy).rowRange(rows);
+      cv::Sobel(in, gx, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+      cv::Sobel(in, gy, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
+      if (!three) continue;
+      // Per pixel, the gradient of the channel where it is strongest (scaled
+      // to grey levels: the channels' weights in a grey image sum to one, so a
+      // channel's step counts like the same step in grey); ties go to the first.
       for (int y = rows.start; y < rows.end; ++y) {
-        const cv::Vec3s* ax = dx3.ptr<cv::Vec3s>(y);
-        const cv::Vec3s* ay = dy3.ptr<cv::Vec3s>(y);
+        const short* ax = buf.dx3.ptr<short>(y);
+        const short* ay = buf.dy3.ptr<short>(y);
         short* ox = dx.ptr<short>(y);
         short* oy = dy.ptr<short>(y);
-        for (int x = 0; x < smooth.cols; ++x) {
-          int best = 0, best_m = -1;
-          for (int c = 0; c < 3; ++c) {
-            const int m = ax[x][c] * ax[x][c] + ay[x][c] * ay[x][c];
-            if (m > best_m) best_m = m, best = c;
-          }
-          ox[x] = ax[x][best];
-          oy[x] = ay[x][best];
+        for (int x = 0; x < smooth.cols; ++x, ax += 3, ay += 3) {
+          const int m0 = ax[0] * ax[0] + ay[0] * ay[0], m1 = ax[1] * ax[1] + ay[1] * ay[1],
+                    m2 = ax[2] * ax[2] + ay[2] * ay[2];
+          short bx = ax[0], by = ay[0];
+          int bm = m0;
+          if (m1 > bm) bm = m1, bx = ax[1], by = ay[1];
+          if (m2 > bm) bx = ax[2], by = ay[2];
+          ox[x] = bx;
+          oy[x] = by;
         }
       }
-    });
-  }
+    }
+  });
   // L2 gradient magnitude: the thresholds do not depend on the edge's direction.
   cv::Mat& canny = buf.canny;
   cv::Canny(dx, dy, canny, params_.canny_low, params_.canny_high, true);
@@ -299,19 +405,24 @@ EdgeResult EdgeExtractor::process(const cv::Mat& image, cv::Rect roi) const {
 
   // Exact Euclidean distance; with each pixel's nearest edge tangent when the
   // directions are asked for.
-  t0 = Clock::now();
   const float max_d = static_cast<float>(params_.max_distance_px);
+  const cv::Mat* tangents = nullptr;
+  if (params_.directions) {
+    t0 = Clock::now();
+    tangents = &edge_tangents(edges_in, dx, dy);
+    r.directions_ms = ms_since(t0);
+  }
+  t0 = Clock::now();
   r.distance = reusable(buf.out_distance, whole.size(), CV_32F);
   if (part) fill_outside(r.distance, roi, cv::Scalar(max_d));
   cv::Mat distance_in = r.distance(roi);
+  cv::Mat direction_in;
   if (params_.directions) {
     r.direction = reusable(buf.out_direction, whole.size(), CV_32FC2);
     if (part) fill_outside(r.direction, roi, cv::Scalar(0.f, 0.f));
-    cv::Mat direction_in = r.direction(roi);
-    detail::edge_distance_transform(edges_in, max_d, &edge_tangents(edges_in, dx, dy), distance_in, &direction_in);
-  } else {
-    detail::edge_distance_transform(edges_in, max_d, nullptr, distance_in, nullptr);
+    direction_in = r.direction(roi);
   }
+  detail::edge_distance_transform(edges_in, max_d, tangents, distance_in, tangents ? &direction_in : nullptr);
   r.distance_ms = ms_since(t0);
 
   r.ok = true;

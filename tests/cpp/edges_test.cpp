@@ -141,11 +141,16 @@ TEST(EdgeExtractor, DirectionsFollowTheNearestEdgeAndTheDistancesAreExact) {
     cv::minMaxLoc(cv::abs(*d - reference), nullptr, &worst);
     EXPECT_LT(worst, 1e-3);
   }
-  // Every pixel's tangent is a unit vector, or zero (no edges at all).
+  // Every pixel's tangent is a unit vector within max_distance_px of an
+  // edge, zero beyond (where the distance is clamped).
   for (int y = 0; y < 480; y += 7)
     for (int x = 0; x < 640; x += 7) {
       const cv::Vec2f t = b.direction.at<cv::Vec2f>(y, x);
-      ASSERT_NEAR(std::hypot(t[0], t[1]), 1.0, 1e-4) << x << "," << y;
+      const double len = std::hypot(t[0], t[1]);
+      if (b.distance.at<float>(y, x) < with.max_distance_px)
+        ASSERT_NEAR(len, 1.0, 1e-4) << x << "," << y;
+      else  // at the clamp: an edge exactly that far is kept, a farther one is not
+        ASSERT_TRUE(len < 1e-4 || std::abs(len - 1.0) < 1e-4) << x << "," << y << ": " << len;
     }
   // Inside the square, 3 px from the middle of a side: the side's direction.
   auto tangent = [&](int x, int y) { return b.direction.at<cv::Vec2f>(y, x); };
@@ -288,6 +293,114 @@ TEST(EdgeExtractor, ARegionOfInterestMatchesTheWholeImageInside) {
     EXPECT_LE(dist_diff, near / 200) << dist_diff << " of " << near;
     EXPECT_LE(far_diff, near / 1000) << far_diff << " of " << near;
     EXPECT_LT(part.edge_pixels, all.edge_pixels);
+  }
+}
+
+// The fast paths (grouping in parallel bands joined after, tangents written
+// only at edge pixels, the transform bounded by max_distance_px) against the
+// straightforward computation of the same definitions, on random colour
+// images, with and without a region: the groups from
+// cv::connectedComponentsWithStats over the raw Canny edges (the stage with
+// min_segment_px 0), the distance and nearest edge pixel by brute force.
+TEST(EdgeExtractor, FastPathsEqualTheStraightforwardOnes) {
+  const unsigned seed = test::test_seed();
+  std::mt19937 rng(seed);
+  const int W = 200, H = 150;
+  Eigen::Matrix3d K;
+  K << 180, 0, 99.5, 0, 180, 74.5, 0, 0, 1;
+  const Camera cam(K, {}, W, H);
+  for (int trial = 0; trial < 4; ++trial) {
+    SCOPED_TRACE("seed " + std::to_string(seed) + ", trial " + std::to_string(trial));
+    cv::Mat im(H, W, CV_8UC3, cv::Scalar(70, 90, 80));
+    std::uniform_int_distribution<int> X(0, W - 1), Y(0, H - 1), R(2, 30), C(0, 255);
+    for (int i = 0; i < 25; ++i)
+      cv::circle(im, cv::Point(X(rng), Y(rng)), R(rng), cv::Scalar(C(rng), C(rng), C(rng)), i % 3 ? cv::FILLED : 1);
+    cv::Mat noise(H, W, CV_8UC3);
+    cv::randn(noise, cv::Scalar::all(0), cv::Scalar::all(6));
+    im += noise;
+    const cv::Rect whole(0, 0, W, H);
+    const cv::Rect region(X(rng) / 4, Y(rng) / 4, W / 2 + X(rng) / 3, H / 2 + Y(rng) / 3);
+    for (const cv::Rect roi : {whole, region & whole}) {
+      SCOPED_TRACE(roi == whole ? "whole image" : "region");
+      EdgeParams p;
+      p.directions = true;
+      p.max_distance_px = 12 + trial * 9;  // far enough for chains of pixels, near enough to cut
+      EdgeParams raw_params = p;
+      raw_params.min_segment_px = 0;
+      const EdgeResult r = EdgeExtractor(cam, p).process(im, roi);
+      const EdgeResult raw = EdgeExtractor(cam, raw_params).process(im, roi);
+      ASSERT_TRUE(r.ok && raw.ok);
+      // Canny: as one call of each filter over the region (widened by the
+      // blur's reach, blurred in a buffer of its own) computes it.
+      {
+        const int reach = static_cast<int>(std::ceil(2 * p.blur_sigma)) + 1;
+        const cv::Rect wide = cv::Rect(roi.x - reach, roi.y - reach, roi.width + 2 * reach, roi.height + 2 * reach) & whole;
+        cv::Mat smooth, gx3, gy3;
+        cv::GaussianBlur(im(wide).clone(), smooth, cv::Size(2 * reach - 1, 2 * reach - 1), p.blur_sigma, p.blur_sigma,
+                         cv::BORDER_REPLICATE);
+        const cv::Mat inner = roi == whole ? smooth : smooth(cv::Rect(roi.x - wide.x, roi.y - wide.y, roi.width, roi.height));
+        cv::Sobel(inner, gx3, CV_16S, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+        cv::Sobel(inner, gy3, CV_16S, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
+        cv::Mat gx(inner.size(), CV_16S), gy(inner.size(), CV_16S), canny;
+        for (int y = 0; y < inner.rows; ++y)
+          for (int x = 0; x < inner.cols; ++x) {
+            const cv::Vec3s a = gx3.at<cv::Vec3s>(y, x), b = gy3.at<cv::Vec3s>(y, x);
+            int best = 0;
+            for (int c = 1; c < 3; ++c)
+              if (a[c] * a[c] + b[c] * b[c] > a[best] * a[best] + b[best] * b[best]) best = c;
+            gx.at<short>(y, x) = a[best];
+            gy.at<short>(y, x) = b[best];
+          }
+        cv::Canny(gx, gy, canny, p.canny_low, p.canny_high, true);
+        EXPECT_EQ(cv::countNonZero(raw.edges(roi) != canny), 0);
+      }
+      // Grouping: every 8-connected group of raw edges with at least min_segment_px pixels, no other.
+      cv::Mat labels, stats, centroids;
+      const int n = cv::connectedComponentsWithStats(raw.edges(roi), labels, stats, centroids, 8, CV_32S);
+      cv::Mat expected = cv::Mat::zeros(H, W, CV_8U);
+      int groups = 0, dropped = 0, pixels = 0;
+      for (int y = 0; y < roi.height; ++y)
+        for (int x = 0; x < roi.width; ++x) {
+          const int l = labels.at<int>(y, x);
+          if (l > 0 && stats.at<int>(l, cv::CC_STAT_AREA) >= p.min_segment_px) expected.at<uchar>(y + roi.y, x + roi.x) = 255;
+        }
+      for (int l = 1; l < n; ++l) {
+        const int area = stats.at<int>(l, cv::CC_STAT_AREA);
+        if (area >= p.min_segment_px) ++groups, pixels += area;
+        else ++dropped;
+      }
+      ASSERT_GT(groups, 3);
+      EXPECT_EQ(cv::countNonZero(r.edges != expected), 0);
+      EXPECT_EQ(r.segments, groups);
+      EXPECT_EQ(r.dropped_segments, dropped);
+      EXPECT_EQ(r.edge_pixels, pixels);
+      // Distance and direction: the nearest kept edge pixel inside the region
+      // (of equally near ones the lowest column, then the lowest row).
+      std::vector<cv::Point> kept;
+      for (int x = 0; x < W; ++x)
+        for (int y = 0; y < H; ++y)
+          if (r.edges.at<uchar>(y, x)) kept.push_back({x, y});
+      const float max_d = static_cast<float>(p.max_distance_px);
+      int wrong_distance = 0, wrong_direction = 0;
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          int best = -1, best_d2 = 0;
+          if (roi.contains({x, y}))
+            for (size_t i = 0; i < kept.size(); ++i) {
+              const int d2 = (kept[i].x - x) * (kept[i].x - x) + (kept[i].y - y) * (kept[i].y - y);
+              if (best < 0 || d2 < best_d2) best = static_cast<int>(i), best_d2 = d2;
+            }
+          const bool within = best >= 0 && std::sqrt(static_cast<float>(best_d2)) <= max_d;
+          const float d = within ? std::sqrt(static_cast<float>(best_d2)) : max_d;
+          wrong_distance += r.distance.at<float>(y, x) != d;
+          const cv::Vec2f t = within ? r.direction.at<cv::Vec2f>(kept[best]) : cv::Vec2f(0.f, 0.f);
+          wrong_direction += r.direction.at<cv::Vec2f>(y, x) != t;
+        }
+      EXPECT_EQ(wrong_distance, 0);
+      EXPECT_EQ(wrong_direction, 0);
+      // At the edge pixels: unit tangents.
+      for (const cv::Point& e : kept) ASSERT_NEAR(cv::norm(r.direction.at<cv::Vec2f>(e)), 1.0, 1e-4);
+    }
   }
 }
 

@@ -241,6 +241,46 @@ TEST(Engine, ImagesNamedByTheSameIdAreCopiedOnce) {
   EXPECT_EQ(cpu.score(d2, hyps, nullptr, nullptr, 0).inliers, want2.inliers);
 }
 
+// The device copies only the image rows the call's samples can reach, and
+// under one images id only the rows beyond those it holds: a call whose
+// templates reach other rows of the same images gets them copied, so it
+// still scores what the reference does (stale rows from another image would
+// show in the counts).
+TEST(Engine, OnlyReachableRowsAreCopiedAndAreEnoughForTheReferencesScores) {
+  std::mt19937 rng(test::test_seed() + 11);
+  Arm arm = test::random_arm(rng, 1);
+  Camera cam = test::test_camera();
+  TemplateEngine cpu(arm, cam, {}, "cpu"), dev(arm, cam, {}, "");
+  auto near_row = [&](double v) {  // hypotheses about a pose whose origin projects to row v
+    Pose c = test::random_pose_in_view(rng);
+    const double z = c.translation().z();
+    c.translation().y() = (v - cam.cy()) * z / cam.fy();
+    std::vector<std::vector<Pose>> h(1);
+    for (int k = 0; k < 12; ++k) h[0].push_back(test::perturb(rng, c, 3.0, 2.0));
+    return h;
+  };
+  const std::vector<std::vector<Pose>> top = near_row(110), bottom = near_row(370);
+  std::vector<std::vector<Pose>> all = top;
+  all[0].insert(all[0].end(), bottom[0].begin(), bottom[0].end());
+  cv::Mat d1(cam.height(), cam.width(), CV_32F), d2;
+  cv::randu(d1, 0.f, 12.f);
+  d2 = 12.f - d1;
+  cv::Mat dir(cam.height(), cam.width(), CV_32FC2, cv::Scalar(0.f, 1.f)), dir2(dir.size(), CV_32FC2, cv::Scalar(1.f, 0.f));
+  const ScoreResult want_bottom = cpu.score(d1, bottom, nullptr, &dir);
+  ASSERT_GT(want_bottom.total_samples(), 0);
+  ASSERT_NE(cpu.score(d2, bottom, nullptr, &dir2).inliers, want_bottom.inliers);
+  // Every reachable row of the device's buffers first holds the other image.
+  const ScoreResult other = dev.score(d2, all, nullptr, &dir2, 21);
+  EXPECT_EQ(other.inliers, cpu.score(d2, all, nullptr, &dir2).inliers);
+  const ScoreResult t = dev.score(d1, top, nullptr, &dir, 22);
+  EXPECT_EQ(t.inliers, cpu.score(d1, top, nullptr, &dir).inliers);
+  EXPECT_GT(t.timings.upload_rows, 0);
+  EXPECT_LT(t.timings.upload_rows, cam.height()) << "the top's templates cannot reach every row";
+  const ScoreResult b = dev.score(d1, bottom, nullptr, &dir, 22);  // the same images: only the new rows
+  EXPECT_EQ(b.samples, want_bottom.samples);
+  EXPECT_EQ(b.inliers, want_bottom.inliers);
+}
+
 TEST(Engine, OutsideTheImageKeepsNoInliersAndAnEmptyListSkipsItsLink) {
   std::mt19937 rng(test::test_seed());
   Arm arm = test::random_arm(rng, 2);

@@ -11,10 +11,18 @@
 //   distance  the distance transform of the kept edges (pixels, exact
 //             Euclidean), clamped at max_distance_px: what the template
 //             engine scores against;
-//   direction the unit tangent of the nearest kept edge at every pixel, so
-//             the engine can require a sample's contour to run along the
-//             edge it lands near (oriented chamfer: over texture, most
-//             pixels are near some edge, few near one of the right direction).
+//   direction the unit tangent of the nearest kept edge at every pixel
+//             within max_distance_px of one ((0, 0) beyond), so the engine
+//             can require a sample's contour to run along the edge it lands
+//             near (oriented chamfer: over texture, most pixels are near
+//             some edge, few near one of the right direction).
+//
+// Every stage after this one reads the distance truncated at its inlier_px
+// (the engine's counts, the truncated chamfer, the chain fit's and the
+// refinement's bilinear reads), and the direction only where the distance is
+// within it: with max_distance_px at least exact_reach_px(the largest
+// inlier_px), their results are those of an unclamped transform, and the
+// transform has less to do the smaller max_distance_px is.
 //
 //   EdgeExtractor edges(sequence.camera());
 //   EdgeResult r = edges.process(sequence.image(t));  // BGR or grey
@@ -42,7 +50,7 @@ struct EdgeParams {
   // while above canny_low.
   double canny_low = 30, canny_high = 90;
   int min_segment_px = 15;   // 8-connected edge chains with fewer pixels are dropped
-  double max_distance_px = 50;  // the distance image is clamped here
+  double max_distance_px = 50;  // the distance image is clamped here (see exact_reach_px)
   // An image whose grey levels span less than this is treated as blank
   // (lens cap, dropped frame): ok = false.
   double min_contrast = 5;
@@ -56,14 +64,25 @@ struct EdgeResult {
   cv::Mat grey;        // CV_8U undistorted grey image (camera size; zeros when the input was unusable)
   cv::Mat edges;       // CV_8U, 255 on kept edge pixels
   cv::Mat distance;    // CV_32F distance (pixels) to the nearest kept edge pixel, camera size
-  cv::Mat direction;   // CV_32FC2 unit tangent of the nearest kept edge pixel ((0, 0): none); empty when off
+  cv::Mat direction;   // CV_32FC2 unit tangent of the nearest kept edge pixel ((0, 0): none within max_distance_px); empty when off
   bool ok = false;     // false: empty, blank, wrong size or type (then distance is all max_distance_px)
   std::string problem; // why not ok
   int edge_pixels = 0;      // kept edge pixels
   int segments = 0;         // kept chains
   int dropped_segments = 0; // chains dropped as shorter than min_segment_px
-  double undistort_ms = 0, edges_ms = 0, group_ms = 0, distance_ms = 0, total_ms = 0;  // distance: with the directions
+  // edges: blur, gradient and Canny; directions: the edge pixels' tangents
+  // (0 when off); distance: the transform (carrying the tangents when on).
+  double undistort_ms = 0, edges_ms = 0, group_ms = 0, directions_ms = 0, distance_ms = 0, total_ms = 0;
 };
+
+// The least max_distance_px that leaves every read truncated at
+// truncation_px as exact as without a clamp. Pixel reads need truncation_px
+// itself; a bilinear read below truncation_px has a corner below it, and the
+// exact transform changes by at most sqrt(2) between neighbours, so its four
+// corners lie below truncation_px + sqrt(2): a clamp beyond that touches no
+// read that counts (and one that does count stays at or above truncation_px).
+// The margin is a whole pixel more than sqrt(2), against rounding.
+inline double exact_reach_px(double truncation_px) { return truncation_px + 2.0; }
 
 class EdgeExtractor {
  public:

@@ -56,6 +56,9 @@ struct EngineParams {
 
 struct EngineTimings {
   double upload_ms = 0, dispatch_ms = 0, readback_ms = 0, total_ms = 0;
+  // Device: the image rows the call's samples can reach (the box of each
+  // link's mesh at its hypotheses), the only ones copied. 0 on the CPU.
+  int upload_rows = 0;
 };
 
 struct ScoreResult {

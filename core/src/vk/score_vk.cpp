@@ -15,7 +15,9 @@
 // dispatched chunk by chunk, saves lavapipe about 0.1 ms per dispatch.)
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "linktrack/contour_bounds.h"
 #include "linktrack/error.h"
@@ -39,7 +41,35 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 struct LinkTables {
   uint32_t seg_base;  // first entry in the segment buffer
   uint32_t seg_count, words;
+  Eigen::Vector3f lo, hi;  // the box of the link's vertices (link frame)
 };
+
+// The image rows [first, last) that the samples of these hypotheses can
+// fall on. A sample lies on the image of a contour segment between two
+// vertices, so inside the image of the link's box, the convex hull of its
+// projected corners while every corner is beyond the near plane (else: every
+// row). Two rows of margin cover the kernel's float rounding.
+std::pair<int, int> reachable_rows(const std::vector<std::vector<PoseF>>& hyps, const std::vector<LinkTables>& links,
+                                   const PinholeF& cam, float near_m) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (size_t l = 0; l < hyps.size(); ++l) {
+    const LinkTables& o = links[l];
+    for (const PoseF& T : hyps[l])
+      for (int i = 0; i < 8; ++i) {
+        const double x = i & 1 ? o.hi.x() : o.lo.x(), y = i & 2 ? o.hi.y() : o.lo.y(), z = i & 4 ? o.hi.z() : o.lo.z();
+        const double cy = double(T.r[3]) * x + double(T.r[4]) * y + double(T.r[5]) * z + T.t[1];
+        const double cz = double(T.r[6]) * x + double(T.r[7]) * y + double(T.r[8]) * z + T.t[2];
+        if (!(cz >= near_m)) return {0, cam.height};
+        const double v = cam.fy * (cy / cz) + cam.cy;
+        lo = std::min(lo, v), hi = std::max(hi, v);
+      }
+  }
+  if (!(lo <= hi)) return {0, 0};  // no hypotheses
+  if (!std::isfinite(lo) || !std::isfinite(hi)) return {0, cam.height};
+  const int first = static_cast<int>(std::max(0.0, std::floor(lo) - 2));
+  const int last = static_cast<int>(std::min<double>(cam.height, std::ceil(hi) + 3));
+  return {std::min(first, cam.height), std::max(last, 0)};
+}
 
 class VulkanBackend : public ScoringBackend {
  public:
@@ -65,6 +95,8 @@ class VulkanBackend : public ScoringBackend {
           throw DeviceError("link " + std::to_string(l) + ": vertex " + std::to_string(v) + " meets " +
                             std::to_string(count) + " edges; the device path takes up to 4095 (use device='cpu')");
       }
+      o.lo = o.hi = t.vertices.empty() ? Eigen::Vector3f::Zero() : t.vertices[0];
+      for (const Eigen::Vector3f& v : t.vertices) o.lo = o.lo.cwiseMin(v), o.hi = o.hi.cwiseMax(v);
       o.seg_base = static_cast<uint32_t>(segs.size());
       for (const PackedSegment& s : t.segments) segs.push_back(s.v0 | ((s.v1 & kVertexMask) << 16));
       links_tables_.push_back(o);
@@ -181,30 +213,31 @@ class VulkanBackend : public ScoringBackend {
     verts_.copy_from_cpu(verts);
     adj_.copy_from_cpu(adj);
     planes_.copy_from_cpu(planes);
-    // The images once per frame: a call naming the images of the last one
-    // (the tracker's grid and its re-acquisition) copies only what is new.
+    // The images once per frame, and only the rows the samples can reach: a
+    // call naming the images of the last one (the tracker's grid and its
+    // re-acquisition) copies only the rows it needs beyond those held.
     // (Their size is the camera's, checked by the engine: a held buffer fits.)
     if (in.images_id == 0 || in.images_id != images_id_) held_ = {};
     images_id_ = in.images_id;
-    if (!held_.distance) {
-      reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
-      distance_.copy_from_cpu(in.distance->ptr<float>(), image_bytes);
-      held_.distance = true;
-    }
+    const auto [row0, row1] = reachable_rows(hyps, links_tables_, in.camera, in.near_m);
+    const size_t row_bytes = static_cast<size_t>(W) * sizeof(float);
+    if (reserve_view(distance_, distance_view_, image_bytes, VK_FORMAT_R32_SFLOAT)) held_.distance = {};
+    upload_rows(distance_, held_.distance, in.distance->ptr<uchar>(), row_bytes, row0, row1);
     const bool occ = in.occlusion != nullptr;
-    if (occ && !held_.occlusion) {
-      reserve_view(occ_depth_, occ_depth_view_, image_bytes, VK_FORMAT_R32_SFLOAT);
-      reserve_view(occ_label_, occ_label_view_, image_bytes, VK_FORMAT_R32_SINT);
-      occ_depth_.copy_from_cpu(in.occlusion->depth.ptr<float>(), image_bytes);
-      occ_label_.copy_from_cpu(in.occlusion->label.ptr<int>(), image_bytes);
-      held_.occlusion = true;
+    if (occ) {
+      const bool fresh = reserve_view(occ_depth_, occ_depth_view_, image_bytes, VK_FORMAT_R32_SFLOAT) |
+                         reserve_view(occ_label_, occ_label_view_, image_bytes, VK_FORMAT_R32_SINT);
+      if (fresh) held_.occlusion = {};
+      Rows rows = held_.occlusion;
+      upload_rows(occ_depth_, rows, in.occlusion->depth.ptr<uchar>(), row_bytes, row0, row1);
+      upload_rows(occ_label_, held_.occlusion, in.occlusion->label.ptr<uchar>(), row_bytes, row0, row1);
     }
     const bool orient = in.direction != nullptr;
-    if (orient && !held_.direction) {
-      reserve_view(direction_, direction_view_, 2 * image_bytes, VK_FORMAT_R32G32_SFLOAT);
-      direction_.copy_from_cpu(in.direction->ptr<float>(), 2 * image_bytes);
-      held_.direction = true;
+    if (orient) {
+      if (reserve_view(direction_, direction_view_, 2 * image_bytes, VK_FORMAT_R32G32_SFLOAT)) held_.direction = {};
+      upload_rows(direction_, held_.direction, in.direction->ptr<uchar>(), 2 * row_bytes, row0, row1);
     }
+    out.timings.upload_rows = row1 - row0;
     out.timings.upload_ms = ms_since(t_start);
 
     // --- dispatch: scoring for all links, then each link's best; one submission
@@ -269,18 +302,41 @@ class VulkanBackend : public ScoringBackend {
   }
 
  private:
-  // Grows a texel buffer and its view together.
-  void reserve_view(vk::Buffer& buffer, vk::BufferView& view, size_t bytes, VkFormat format) {
-    if (buffer.valid() && buffer.size() >= bytes && view.valid()) return;
+  // Grows a texel buffer and its view together; true when they are new.
+  bool reserve_view(vk::Buffer& buffer, vk::BufferView& view, size_t bytes, VkFormat format) {
+    if (buffer.valid() && buffer.size() >= bytes && view.valid()) return false;
     buffer = vk::Buffer(ctx_, bytes);
     view = vk::BufferView(ctx_, buffer, format);
+    return true;
+  }
+
+  // The rows [first, last) of an image a buffer holds (first == last: none).
+  struct Rows {
+    int first = 0, last = 0;
+  };
+  // Copies rows [first, last) of `image` (rows of row_bytes, continuous) to
+  // the same place in `buffer`, but for those it holds; the held rows stay
+  // one run (a gap between is copied too).
+  static void upload_rows(vk::Buffer& buffer, Rows& held, const uchar* image, size_t row_bytes, int first, int last) {
+    if (first >= last) return;
+    auto copy = [&](int a, int b) {
+      if (a < b) buffer.copy_from_cpu(image + a * row_bytes, (b - a) * row_bytes, a * row_bytes);
+    };
+    if (held.first >= held.last) {
+      copy(first, last);
+      held = {first, last};
+      return;
+    }
+    copy(first, held.first);
+    copy(held.last, last);
+    held = {std::min(first, held.first), std::max(last, held.last)};
   }
 
   vk::Context ctx_;
   std::string name_;
   uint64_t images_id_ = 0;  // the images the buffers hold (0: none named)
   struct {
-    bool distance = false, occlusion = false, direction = false;
+    Rows distance, occlusion, direction;
   } held_;
   SharedTables tables_;  // the host decides per call which segments need classifying
   std::vector<LinkTables> links_tables_;
