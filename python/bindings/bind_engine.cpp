@@ -88,6 +88,7 @@ py::dict result_to_dict(const ScoreResult& r) {
   std::memcpy(best.mutable_data(), r.best.data(), r.best.size() * 4);
   py::dict t;
   t["upload_ms"] = r.timings.upload_ms;
+  t["upload_rows"] = r.timings.upload_rows;
   t["dispatch_ms"] = r.timings.dispatch_ms;
   t["readback_ms"] = r.timings.readback_ms;
   t["total_ms"] = r.timings.total_ms;

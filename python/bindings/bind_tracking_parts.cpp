@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.h"
+#include "linktrack/edge_reference.h"
 #include "linktrack/edges.h"
 #include "linktrack/refine.h"
 #include "linktrack/topology.h"
@@ -124,6 +125,7 @@ void bind_tracking_parts(py::module_& m) {
         t["undistort_ms"] = r.undistort_ms;
         t["edges_ms"] = r.edges_ms;
         t["group_ms"] = r.group_ms;
+        t["directions_ms"] = r.directions_ms;
         t["distance_ms"] = r.distance_ms;
         t["total_ms"] = r.total_ms;
         py::dict d;
@@ -145,6 +147,33 @@ void bind_tracking_parts(py::module_& m) {
          "undistorted, direction (H, W, 2) float32 unit tangent of the nearest edge ((0, 0): none; absent when "
          "directions=False), ok (False for an empty, blank or wrongly sized image: then distance is all max_distance_px), "
          "problem (str), edge_pixels, segments, dropped_segments, timings (dict, ms).");
+
+  m.def("opencv_edge_reference", [](py::array image, double canny_low, double canny_high) {
+        if (!py::dtype::of<uint8_t>().is(image.dtype()))
+          throw FormatError("opencv_edge_reference: image: expected uint8, got " + std::string(py::str(image.dtype())));
+        const bool colour = image.ndim() == 3 && image.shape(2) == 3;
+        if (!(image.ndim() == 2 || colour))
+          throw FormatError("opencv_edge_reference: image: expected shape (H, W, 3) BGR or (H, W), got " +
+                            shape_of(image));
+        U8 a = U8::ensure(image);
+        const cv::Mat view(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), colour ? CV_8UC3 : CV_8UC1,
+                           const_cast<uint8_t*>(a.data()));
+        EdgeReferenceTimings t;
+        {
+          py::gil_scoped_release release;
+          t = opencv_edge_reference(view, canny_low, canny_high);
+        }
+        py::dict d;
+        d["grey_ms"] = t.grey_ms;
+        d["canny_ms"] = t.canny_ms;
+        d["distance_ms"] = t.distance_ms;
+        d["total_ms"] = t.total_ms;
+        d["edge_pixels"] = t.edge_pixels;
+        return d;
+      }, py::arg("image"), py::arg("canny_low") = 30.0, py::arg("canny_high") = 90.0,
+      "OpenCV's grey Canny (3x3 Sobel, L2) and exact distance transform (DIST_L2, precise) of one frame, timed: "
+      "the yardstick of `linktrack bench edges`. image: uint8 (H, W, 3) BGR (channel order does not matter "
+      "for the time) or (H, W) grey. Returns grey_ms, canny_ms, distance_ms, total_ms and Canny's edge_pixels.");
 
   m.def("fill_topology", [](const Arm& arm, py::object known, py::object predicted, py::object poses,
                             int iterations, double tolerance_m) {

@@ -31,7 +31,7 @@ from ._core import (  # noqa: F401
     vulkan_selftest,
     write_tum,
 )
-from ._core import EdgeExtractor, align_chain, fill_topology, joint_bends_deg, joint_gaps, refine_arm  # noqa: F401
+from ._core import EdgeExtractor, align_chain, fill_topology, joint_bends_deg, joint_gaps, opencv_edge_reference, refine_arm  # noqa: F401
 
 __version__ = "0.1.0"
 

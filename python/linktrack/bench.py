@@ -37,7 +37,7 @@ import time
 import numpy as np
 
 from . import _core
-from .cli import int_at_least
+from .argtypes import int_at_least
 
 ENGINE_SPLIT = ("upload_ms", "dispatch_ms", "readback_ms")
 TRACK_STAGES = ("edges_ms", "predict_ms", "match_ms", "align_ms", "reacquire_ms", "fill_ms", "refine_ms",
@@ -758,7 +758,9 @@ def run_spread(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------
 # Command line
 
-def register(sub) -> None:
+def register(sub, more=()) -> None:
+    """Adds `bench` to the sub-commands `sub`; each of `more` (a function of the bench
+    sub-parsers) adds a bench of its own module."""
     from .batch import add_ray_argument
     p = sub.add_parser("bench", help="benchmarks: the template engine, the tracker, its accuracy",
                        description="Benchmarks behind the speed claims. Results are checked before they are timed.")
@@ -823,3 +825,5 @@ def register(sub) -> None:
                    help="a second configuration (JSON, or 'defaults') tracked on the same copies: prints the "
                         "paired difference")
     s.set_defaults(func=run_spread)
+    for add in more:
+        add(bs)

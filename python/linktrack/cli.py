@@ -11,16 +11,6 @@ import sys
 from . import _core
 
 
-def int_at_least(lo: int):
-    """An argparse type: an integer of at least `lo`."""
-    def parse(s: str) -> int:
-        v = int(s)
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {v}")
-        return v
-    return parse
-
-
 def _cmd_devices(args: argparse.Namespace) -> int:
     devices = _core.vulkan_devices()
     for d in devices:

@@ -53,7 +53,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from . import _core
-from .cli import int_at_least
+from .argtypes import int_at_least
 
 FORMAT = "linktrack-templates/1"
 ARRAYS = ("poses", "counts", "offsets", "px", "dir", "model", "depth")

@@ -28,7 +28,12 @@ def test_edge_directions_are_unit_tangents(scene):
     seq, edges, _ = scene
     d = edges["direction"]
     assert d.shape == (seq.camera.height, seq.camera.width, 2) and d.dtype == np.float32
-    np.testing.assert_allclose(np.linalg.norm(d, axis=2), 1.0, atol=1e-4)  # the sample has edges everywhere near
+    norm = np.linalg.norm(d, axis=2)
+    within = edges["distance"] < 50.0  # max_distance_px: beyond it no edge is the nearest, (0, 0)
+    assert within.mean() > 0.9  # the sample has edges nearly everywhere near
+    np.testing.assert_allclose(norm[within], 1.0, atol=1e-4)
+    beyond = norm[edges["distance"] > 50.0 - 1e-6]
+    assert ((beyond < 1e-4) | (np.abs(beyond - 1.0) < 1e-4)).all()  # exactly at the clamp: either
     assert "direction" not in linktrack.EdgeExtractor(seq.camera).process(seq.image(10))
 
 
