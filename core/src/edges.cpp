@@ -46,9 +46,9 @@ cv::Range band(int b, int rows) {
 // Groups the 8-connected pixels of a binary edge map and keeps the groups
 // of at least min_pixels pixels (255 in `kept`). The rows are cut into
 // bands, one flood fill per band from each unvisited edge pixel (it touches
-// only edge pixels and their neighbours: little work on the ~10 % of pixels
-// Canny marks; cv::connectedComponentsWithStats and cv::findContours took
-// two to three times as long). The bands run in parallel; then the groups
+// only edge pixels and their neighbours: little work on the few pixels
+// Canny marks, less than cv::connectedComponentsWithStats or
+// cv::findContours do). The bands run in parallel; then the groups
 // that meet across a band's first row are joined (union-find), so the
 // groups, their sizes and `kept` are those of one fill over the whole image.
 void group_edges(const cv::Mat& edges, int min_pixels, cv::Mat& kept, int& pixels, int& groups, int& dropped) {
