@@ -85,7 +85,7 @@ ChainAlignResult align_joints(const TemplateEngine& engine, const Arm& arm, cons
     }
     // Prior: a joint's motion from its start costs like the motion it gives the links it carries.
     for (int d = 0; d < nd; ++d) {
-      const double w = params.prior_px * 1000.0 * lever[d];
+      const double w = params.joint_prior_px * 1000.0 * lever[d];
       H(d, d) += w * w;
       g[d] += w * w * (q[d] - start[d]);
       cost += w * w * (q[d] - start[d]) * (q[d] - start[d]);

@@ -130,6 +130,7 @@ Fields config_fields(TrackerConfig& c) {
       .add("inlier_px", c.chain.inlier_px)
       .add("prior_px", c.chain.prior_px)
       .add("roll_prior_scale", c.chain.roll_prior_scale)
+      .add("joint_prior_px", c.chain.joint_prior_px)
       .add("max_points", c.chain.max_points)
       .add("min_in_image", c.chain.min_in_image)
       .add("max_step_deg", c.chain.max_step_deg)

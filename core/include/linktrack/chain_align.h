@@ -31,6 +31,10 @@ struct ChainAlignParams {
   double inlier_px = 8.0;     // Tukey cut-off
   double prior_px = 1.0;      // per link: pixels of residual per millimetre of motion at the link's end
   double roll_prior_scale = 4.0;  // the roll about a link's own axis is held this much harder
+  // The joint-space fit's prior (align_joints), in the same unit at each
+  // joint's lever: a link with one or two degrees of freedom needs less
+  // holding than one free in all three.
+  double joint_prior_px = 0.3;
   int max_points = 150;       // samples per link and iteration (thinned evenly)
   double min_in_image = 0.25; // a link pulls only when this share of its samples is in the image
   double max_step_deg = 5.0;  // larger rotation steps are scaled down

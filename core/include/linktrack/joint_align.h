@@ -23,8 +23,8 @@ namespace linktrack {
 
 // q: the start on entry, the fit on return (within the limits);
 // T_world_link: the poses at the returned q. The parameters and the
-// images are those of align_chain (roll_prior_scale does not apply: a roll
-// joint is held by what it moves).
+// images are those of align_chain, with joint_prior_px for prior_px
+// (roll_prior_scale does not apply: a roll joint is held by what it moves).
 ChainAlignResult align_joints(const TemplateEngine& engine, const Arm& arm, const Pose& T_world_cam, const cv::Mat& distance,
                               const Pose& T_world_root, Eigen::VectorXd& q, std::vector<Pose>& T_world_link,
                               const ChainAlignParams& params = {}, const OcclusionImage* occlusion = nullptr,
