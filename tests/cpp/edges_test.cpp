@@ -404,40 +404,27 @@ TEST(EdgeExtractor, FastPathsEqualTheStraightforwardOnes) {
   }
 }
 
-TEST(EdgeExtractor, SampleFrameTiming) {
+// The sample frame's edges do not depend on the thread count (the stage's
+// parts run in parallel bands); its timing is `linktrack bench edges`'.
+TEST(EdgeExtractor, SampleFrameIsTheSameOnOneThreadAndOnAll) {
   const std::string dir = test::shared_dir();
   if (dir.empty()) GTEST_SKIP() << "no shared folder";
-  const std::string seq_dir = dir + "/data/sample-snake8";
-  Sequence seq = Sequence::open(seq_dir);
+  Sequence seq = Sequence::open(dir + "/data/sample-snake8");
   EdgeExtractor ex(seq.camera());
-  cv::Mat im = seq.image(10);
-  EdgeResult r = ex.process(im);
-  ASSERT_TRUE(r.ok) << r.problem;
-  EXPECT_GT(r.edge_pixels, 500);
-  // Median of repeated runs, as a rough figure (the shared machine is
-  // noisy), single-threaded and with OpenCV's default thread pool.
-  auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
+  const cv::Mat im = seq.image(10);
   const int threads = cv::getNumThreads();
-  std::vector<double> total;
-  for (int t : {1, threads}) {
-    cv::setNumThreads(t);
-    std::vector<double> und, edg, grp, dst;
-    total.clear();
-    for (int i = 0; i < 15; ++i) {
-      EdgeResult q = ex.process(im);
-      total.push_back(q.total_ms), und.push_back(q.undistort_ms), edg.push_back(q.edges_ms);
-      grp.push_back(q.group_ms), dst.push_back(q.distance_ms);
-    }
-    std::printf("[ timing   ] edges 640x480 sample frame, %d thread(s): total %.2f ms (grey+undistort %.2f, "
-                "blur+canny %.2f, group %.2f, distance %.2f); %d edge px in %d chains, %d dropped\n",
-                t, median(total), median(und), median(edg), median(grp), median(dst), r.edge_pixels, r.segments,
-                r.dropped_segments);
-  }
+  cv::setNumThreads(1);
+  const EdgeResult one = ex.process(im);
+  const cv::Mat e1 = one.edges.clone(), d1 = one.distance.clone();
+  cv::setNumThreads(std::max(threads, 2));
+  const EdgeResult all = ex.process(im);
   cv::setNumThreads(threads);
-  EXPECT_LT(median(total), 60.0);  // generous: catches a pathological slow-down, not noise
+  ASSERT_TRUE(one.ok) << one.problem;
+  EXPECT_GT(one.edge_pixels, 500);
+  EXPECT_EQ(one.edge_pixels, all.edge_pixels);
+  EXPECT_EQ(one.segments, all.segments);
+  EXPECT_EQ(cv::norm(e1, all.edges, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(d1, all.distance, cv::NORM_INF), 0.0);
 }
 
 }  // namespace
