@@ -16,11 +16,18 @@ Variants for testing readers of the format: ``frame_offset`` puts the link
 frame elsewhere than the mesh centre (the file's coordinates and the joint
 points move with it), ``scale`` writes the file in other units (e.g.
 millimetres with ``scale=0.001``). Both leave the world geometry unchanged.
+
+URDF arms: :func:`write_snake_urdf` describes a snake arm with universal
+joints (two revolute joints through a link without geometry),
+:func:`copy_urdf_arm` copies a URDF arm (the industrial arm's template) with
+its meshes, and :func:`write_cone_arm` writes the cone-model approximation
+(``arm.json``) of any URDF arm, in the same link frames.
 """
 from __future__ import annotations
 
 import json
 import os
+import shutil
 from typing import Sequence, Union
 
 import numpy as np
@@ -259,5 +266,181 @@ def make_snake_arm(out_dir: str, n_links: int = 8, link_length: PerLink = 0.088,
     path = os.path.join(out_dir, "arm.json")
     with open(path, "w") as fh:
         json.dump(arm, fh, indent=1)
+        fh.write("\n")
+    return path
+
+
+# --------------------------------------------------------------------------
+# URDF arms
+
+def universal_bend_deg(limit_rad: float) -> float:
+    """The largest bend of a universal joint whose two axes each turn within +-limit_rad (deg):
+    cos(bend) = cos(a) cos(b), largest at both limits."""
+    return float(np.degrees(np.arccos(np.cos(limit_rad) ** 2)))
+
+
+def _fmt(x) -> str:
+    return " ".join(f"{float(v):.12g}" for v in np.atleast_1d(x))
+
+
+def _urdf_link(name: str, mesh: str | None = None, scale: float = 1.0) -> str:
+    if mesh is None:
+        return f'  <link name="{name}"/>\n'
+    return (f'  <link name="{name}">\n    <visual>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+            f'      <geometry><mesh filename="{mesh}" scale="{_fmt([scale] * 3)}"/></geometry>\n'
+            f'    </visual>\n  </link>\n')
+
+
+def _urdf_joint(name: str, kind: str, parent: str, child: str, xyz=(0, 0, 0), rpy=(0, 0, 0),
+                axis=None, limit_rad: float | None = None) -> str:
+    out = (f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/>\n    <child link="{child}"/>\n'
+           f'    <origin xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/>\n')
+    if axis is not None:
+        out += f'    <axis xyz="{_fmt(axis)}"/>\n'
+    if limit_rad is not None:
+        out += f'    <limit lower="{-limit_rad:.12g}" upper="{limit_rad:.12g}" effort="10" velocity="3"/>\n'
+    return out + "  </joint>\n"
+
+
+def write_snake_urdf(arm_json: str, path: str, *, joint_limit_rad: float, mount_limit_rad: float,
+                     base_yaw: float = 0.0) -> str:
+    """Writes the snake arm of ``arm_json`` (from :func:`make_snake_arm`) as a URDF robot at ``path``.
+
+    Every joint is universal: a revolute joint about the parent's x axis,
+    then one about the new y axis, through a link without geometry, each
+    within +-joint_limit_rad. The mount is a universal joint too (within
+    +-mount_limit_rad) under a fixed joint from the ``world`` root that puts
+    the mount at the arm's ``base.world``, its z axis down, turned by
+    base_yaw about the vertical. Link frames and meshes are arm.json's
+    (each link's axis must be its frame's z axis). Returns path.
+    """
+    with open(arm_json) as fh:
+        arm = json.load(fh)
+    links = {l["name"]: l for l in arm["links"]}
+    for l in arm["links"]:
+        d = np.subtract(l["distal"], l["proximal"])
+        if not (d[2] > 0 and np.hypot(d[0], d[1]) < 1e-9 * d[2]):
+            raise ValueError(f"{arm_json}: link '{l['name']}': its axis is not its frame's z axis; "
+                             "write_snake_urdf needs links as make_snake_arm writes them")
+    rel = os.path.relpath(os.path.dirname(os.path.abspath(arm_json)), os.path.dirname(os.path.abspath(path)))
+
+    def mesh_of(l):
+        return l["mesh"] if rel == "." else os.path.join(rel, l["mesh"]).replace(os.sep, "/")
+
+    def universal(prefix, parent, xyz, limit):
+        return (_urdf_joint(f"{prefix}_x", "revolute", parent, f"{prefix}_x_link", xyz=xyz, axis=(1, 0, 0),
+                            limit_rad=limit) + _urdf_link(f"{prefix}_x_link")
+                + _urdf_joint(f"{prefix}_y", "revolute", f"{prefix}_x_link", f"{prefix}_y_link", axis=(0, 1, 0),
+                              limit_rad=limit) + _urdf_link(f"{prefix}_y_link"))
+
+    base = links[arm["base"]["link"]]
+    text = [f'<?xml version="1.0"?>\n<robot name="{arm.get("name", "snake")}">\n', _urdf_link("world"),
+            _urdf_joint("mount_fixed", "fixed", "world", "mount", xyz=arm["base"]["world"], rpy=(np.pi, 0, base_yaw)),
+            _urdf_link("mount"), universal("mount", "mount", (0, 0, 0), mount_limit_rad),
+            _urdf_joint(f"mount_to_{base['name']}", "fixed", "mount_y_link", base["name"],
+                        xyz=-np.asarray(base["proximal"], float)),
+            _urdf_link(base["name"], mesh_of(base), base.get("scale", 1.0))]
+    for k, j in enumerate(arm["joints"], start=1):
+        parent, child = links[j["parent"]], links[j["child"]]
+        text.append(universal(f"j{k}", parent["name"], parent["distal"], joint_limit_rad))
+        text.append(_urdf_joint(f"j{k}_to_{child['name']}", "fixed", f"j{k}_y_link", child["name"],
+                                xyz=-np.asarray(child["proximal"], float)))
+        text.append(_urdf_link(child["name"], mesh_of(child), child.get("scale", 1.0)))
+    text.append("</robot>\n")
+    with open(path, "w") as fh:
+        fh.write("".join(text))
+    return path
+
+
+def copy_urdf_arm(template: str, out_dir: str, *, base_yaw: float | None = None, name: str = "robot.urdf") -> str:
+    """Copies a URDF arm (``template``: the .urdf, its meshes relative to it) into out_dir.
+
+    The mesh files it names are copied to the same relative paths (they
+    must lie below the URDF's folder). base_yaw: the fixed joint under the
+    ``world`` root gets rpy (pi, 0, base_yaw), the arm hanging down turned
+    about the vertical (None: as in the template). Returns the new URDF's path.
+    """
+    import xml.etree.ElementTree as ET
+    if not os.path.isfile(template):
+        raise FileNotFoundError(f"{template}: URDF template not found")
+    src_dir = os.path.dirname(os.path.abspath(template))
+    tree = ET.parse(template)
+    root = tree.getroot()
+    for mesh in root.iter("mesh"):
+        fn = mesh.get("filename", "")
+        src = os.path.normpath(os.path.join(src_dir, fn))
+        if fn.startswith("package://") or os.path.isabs(fn) or not src.startswith(src_dir + os.sep):
+            raise ValueError(f"{template}: mesh '{fn}': copy_urdf_arm needs meshes below the URDF's folder")
+        dst = os.path.join(out_dir, fn)
+        os.makedirs(os.path.dirname(dst), exist_ok=True)
+        shutil.copyfile(src, dst)
+    if base_yaw is not None:
+        mounts = [j for j in root.iter("joint") if j.find("parent") is not None
+                  and j.find("parent").get("link") == "world" and j.get("type") == "fixed"]
+        if len(mounts) != 1:
+            raise ValueError(f"{template}: expected one fixed joint under the 'world' link, found {len(mounts)}")
+        origin = mounts[0].find("origin")
+        if origin is None:
+            origin = ET.SubElement(mounts[0], "origin", xyz="0 0 0")
+        origin.set("rpy", _fmt((np.pi, 0.0, base_yaw)))
+    os.makedirs(out_dir, exist_ok=True)
+    out = os.path.join(out_dir, name)
+    tree.write(out, encoding="unicode", xml_declaration=True)
+    return out
+
+
+def max_bend_from_limits(urdf_arm, link: int, steps: int = 9) -> float:
+    """The cone model's max_bend_deg of a URDF arm link's joint: the largest angle between its axis
+    and its parent link's over a grid of its joint group's positions within the limits (the
+    other joints at zero), at least 1 deg (a joint that turns a link about its own axis)."""
+    k = urdf_arm.kinematics
+    lo, hi = np.asarray(k.lower, float), np.asarray(k.upper, float)
+    q0 = np.clip(np.zeros(k.num_dofs), lo, hi)
+    group = [d for d in k.group_dofs(link) if k.dof_types[d] != "prismatic"]
+    parent = urdf_arm.parent_link(link)
+    links = urdf_arm.links
+
+    def axis(T, l):
+        return T[l, :3, :3] @ (np.asarray(links[l].distal) - np.asarray(links[l].proximal))
+
+    grids = [np.linspace(lo[d] if np.isfinite(lo[d]) else -np.pi, hi[d] if np.isfinite(hi[d]) else np.pi, steps)
+             for d in group]
+    best = 0.0
+    for values in (np.array(np.meshgrid(*grids)).reshape(len(group), -1).T if group else []):
+        q = q0.copy()
+        q[group] = values
+        T = k.forward(q)
+        a, b = axis(T, link), axis(T, parent)
+        c = np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1)
+        best = max(best, float(np.degrees(np.arccos(c))))
+    return round(max(best, 1.0), 3)
+
+
+def write_cone_arm(urdf_path: str, out_dir: str, mesh_dir: str = "cone_meshes") -> str:
+    """Writes ``out_dir/arm.json``: the cone-model (linkarm/1) approximation of a URDF arm.
+
+    Links keep their URDF frames: each link's merged visual mesh is written
+    in its link frame in metres (``mesh_dir/<link>.stl``, scale 1), its
+    proximal and distal points are those :meth:`linktrack.Arm.from_urdf`
+    derives (joint point to next joint point), and each joint's bend limit
+    comes from :func:`max_bend_from_limits`. Returns the path of arm.json.
+    """
+    from . import _core
+    arm = _core.Arm.from_urdf(urdf_path)
+    os.makedirs(os.path.join(out_dir, mesh_dir), exist_ok=True)
+    links = []
+    for l in arm.links:
+        rel = f"{mesh_dir}/{l.name}.stl"
+        l.mesh.write_stl(os.path.join(out_dir, rel))
+        links.append({"name": l.name, "mesh": rel, "scale": 1.0,
+                      "proximal": np.round(l.proximal, 12).tolist(), "distal": np.round(l.distal, 12).tolist()})
+    joints = [{"parent": arm.links[j.parent].name, "child": arm.links[j.child].name,
+               "max_bend_deg": max_bend_from_limits(arm, j.child)} for j in arm.joints]
+    out = {"format": "linkarm/1", "name": arm.name, "links": links, "joints": joints,
+           "base": {"link": arm.links[arm.base_link].name, "world": np.round(arm.base_world, 12).tolist()},
+           "source": f"{os.path.basename(urdf_path)} (cone-model approximation)"}
+    path = os.path.join(out_dir, "arm.json")
+    with open(path, "w") as fh:
+        json.dump(out, fh, indent=1)
         fh.write("\n")
     return path

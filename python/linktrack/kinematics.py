@@ -222,3 +222,34 @@ def smooth_trajectory(arm_or_chain, frames: int, fps: float, seed: int = 0, *, s
     out[..., :2] = swing * squash
     out[..., 2] = np.radians(roll_deg) * roll
     return out
+
+
+def joint_trajectory(lower, upper, frames: int, fps: float, seed: int = 0, *, rms, centre=None,
+                     speed: float = 1.0, freq_hz: tuple[float, float] = (0.08, 0.35),
+                     limit_margin: float = 0.95) -> np.ndarray:
+    """Smooth joint positions within limits, for typed joints (a URDF arm): (frames, dofs) float64.
+
+    lower, upper: (dofs,) limits (radians or metres; +-inf for a continuous
+    joint). Each dof moves about ``centre`` (default: 0 clamped into the
+    limits) as a sum of three sinusoids with random frequencies in
+    ``freq_hz`` times ``speed`` and random phases, of RMS ``rms`` (one value
+    or one per dof), squashed smoothly (tanh) so that it stays within
+    ``limit_margin`` of the way from the centre to each limit.
+    Deterministic for a seed.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    if lower.shape != upper.shape or lower.ndim != 1 or np.any(lower > upper):
+        raise ValueError(f"joint_trajectory: need lower <= upper of one shape (dofs,), got {lower.shape}, {upper.shape}")
+    if frames < 1 or not fps > 0 or not speed > 0:
+        raise ValueError(f"joint_trajectory: need frames >= 1, fps > 0, speed > 0 (got {frames}, {fps}, {speed})")
+    n = len(lower)
+    rms = np.broadcast_to(np.asarray(rms, float), (n,))
+    c = np.clip(np.zeros(n) if centre is None else np.asarray(centre, float), lower, upper)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6A6F696E]))
+    t = np.arange(frames) / fps
+    s = _sum_of_sines(rng, t, n, freq_hz[0] * speed, freq_hz[1] * speed) * rms[None]  # (frames, n)
+    # Room on each side of the centre; a joint with none (lower == upper) stays put.
+    room = np.where(s >= 0, upper - c, c - lower) * limit_margin
+    room = np.where(np.isfinite(room), room, np.inf)
+    squashed = np.where(np.isfinite(room), room * np.tanh(s / np.where(room > 0, room, 1.0)), s)
+    return c[None] + np.where(room > 0, squashed, 0.0)

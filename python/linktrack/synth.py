@@ -63,7 +63,15 @@ SCENARIOS = {
     "rig": "wide ring sweeps and pitch changes of the camera rig",
 }
 
+ARM_TYPES = ("snake", "iiwa")
+ARM_MODELS = ("urdf", "cone")
+# The snake's joints: each universal joint's axes turn within +-SNAKE_AXIS_LIMIT so that the bend stays
+# within the cone model's 30 deg (cos(bend) = cos(a) cos(b)); the mount within half of that.
+SNAKE_BEND_DEG = 30.0
+SNAKE_AXIS_LIMIT = float(np.arccos(np.sqrt(np.cos(np.radians(SNAKE_BEND_DEG)))))
+
 ARM_GREY = (0.62, 0.63, 0.66)
+ARM_BLUE = (0.60, 0.75, 0.92)
 HOUSING_ORANGE = (0.93, 0.52, 0.10)
 BODY_DARK = (0.16, 0.16, 0.18)
 OCCLUDER_BLUE = (0.35, 0.55, 0.85)
@@ -80,6 +88,10 @@ class Options:
     seed: int = 0
     arm: str | None = None           # an existing arm.json (or its folder) instead of a generated arm
     links: int = 8
+    arm_type: str = "snake"          # generated arm: "snake" (universal joints) or "iiwa" (revolute, from its CAD)
+    tube_diameter: float | None = None  # snake tube diameter, m (default armgen's 0.03; flanges 1.4 times it)
+    arm_model: str = "urdf"          # the arm sequence.json names: "urdf" (robot.urdf) or "cone" (arm.json)
+    iiwa_template: str | None = None  # the iiwa's robot.urdf with its meshes (default: ../shared's sample-iiwa)
     scenario: tuple = ("basic",)
     background: str | None = None    # a photo for the environment's walls
     static_background: bool = False  # the photo fixed behind the image instead of the environment
@@ -495,6 +507,50 @@ def _copy_arm(src: str, dst_dir: str) -> str:
 
 
 # --------------------------------------------------------------------------
+# Joint motion of a URDF arm
+
+ARM_FILES = {"urdf": "arm/robot.urdf", "cone": "arm/arm.json"}
+
+
+def _joint_motion(arm, opts: Options, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions (frames, dofs) of a generated URDF arm and its rest posture (dofs,).
+
+    The snake's universal joints swing about zero by 0.45 of their limit
+    (RMS per axis), the mount by about 6 deg of bend. Any other arm (the
+    iiwa) moves about a random posture: a joint that turns its link about
+    the link's own axis by 0.4 rad RMS about a centre within +-0.5 rad, one
+    that bends the arm by 0.22 rad about a centre within +-0.2 rad.
+    """
+    k = arm.kinematics
+    lo, hi = np.asarray(k.lower, float), np.asarray(k.upper, float)
+    names = k.dof_names
+    if opts.arm_type == "snake":
+        rms = np.array([np.radians(6.0) / np.sqrt(2) if nm.startswith("mount") else 0.45 * SNAKE_AXIS_LIMIT
+                        for nm in names])
+        centre = np.zeros(len(names))
+    else:
+        rng = _rng(opts.seed, "posture")
+        axial = np.zeros(len(names), bool)
+        for l in range(arm.num_links):
+            if arm.parent_link(l) >= 0 and armgen.max_bend_from_limits(arm, l, steps=5) <= 1.0:
+                axial[list(k.group_dofs(l))] = True
+        rms = np.where(axial, 0.4, 0.22)
+        centre = rng.uniform(-1, 1, len(names)) * np.where(axial, 0.5, 0.2)
+    q = kin.joint_trajectory(lo, hi, opts.frames, opts.fps, opts.seed, rms=rms, centre=centre, speed=speed)
+    return q, np.clip(centre, lo, hi)
+
+
+def _link_albedo(opts: Options, i: int, n: int) -> tuple:
+    """An arm link's colour when it is drawn as one mesh: the industrial arm's light blue links with a
+    grey base and flange and one orange link, grey otherwise."""
+    if opts.arm or opts.arm_type != "iiwa":
+        return ARM_GREY
+    if i in (0, n - 1):
+        return ARM_GREY
+    return HOUSING_ORANGE if i == n - 3 else ARM_BLUE
+
+
+# --------------------------------------------------------------------------
 # The generator
 
 def _options(options: dict) -> Options:
@@ -514,6 +570,14 @@ def _options(options: dict) -> Options:
         raise ValueError(f"synth: fx must be positive, got {o.fx}")
     if o.links < 1:
         raise ValueError(f"synth: links must be at least 1, got {o.links}")
+    if o.arm_type not in ARM_TYPES:
+        raise ValueError(f"synth: unknown arm_type '{o.arm_type}' (expected one of {', '.join(ARM_TYPES)})")
+    if o.arm_model not in ARM_MODELS:
+        raise ValueError(f"synth: unknown arm_model '{o.arm_model}' (expected one of {', '.join(ARM_MODELS)})")
+    if o.tube_diameter is not None and not 0 < o.tube_diameter < 0.1:
+        raise ValueError(f"synth: tube_diameter must lie in (0, 0.1) m, got {o.tube_diameter}")
+    if o.arm is not None and o.arm_model != "cone":
+        o.arm_model = "cone"  # an arm.json arm has no URDF
     if o.noise < 0 or o.blur < 0:
         raise ValueError("synth: noise and blur must not be negative")
     if o.arm is not None:
@@ -534,7 +598,8 @@ def _clean_outputs(out_dir: str) -> None:
         if os.path.isdir(d):
             shutil.rmtree(d)
     # sequence.json stays until the new one replaces it: it marks the folder as a sequence.
-    for name in ("camera_poses.txt", "initial_link_poses.json", "visibility.csv"):
+    for name in ("camera_poses.txt", "initial_link_poses.json", "visibility.csv", "gt_joints.csv",
+                 "urdf.sequence.json", "cone.sequence.json"):
         p = os.path.join(out_dir, name)
         if os.path.exists(p):
             os.remove(p)
@@ -570,26 +635,42 @@ def generate(out_dir: str, **options) -> dict:
         # The arm and the meshes that draw it (a generated arm: body and housing coloured apart). It is
         # made in a scratch folder first: --arm may name the arm of the very sequence being replaced.
         staged = os.path.join(tmp, "arm")
+        base_yaw = _rng(opts.seed, "arm").uniform(0, 2 * np.pi)
         if opts.arm:
             _copy_arm(opts.arm, staged)
-        else:
-            armgen.make_snake_arm(staged, n_links=opts.links, name=f"snake{opts.links}",
+        elif opts.arm_type == "snake":
+            tube = 0.03 if opts.tube_diameter is None else float(opts.tube_diameter)
+            armgen.make_snake_arm(staged, n_links=opts.links, name=f"snake{opts.links}", tube_diameter=tube,
+                                  flange_diameter=1.4 * tube, max_bend_deg=SNAKE_BEND_DEG,
                                   parts_dir=os.path.join(tmp, "parts"))
+            armgen.write_snake_urdf(os.path.join(staged, "arm.json"), os.path.join(staged, "robot.urdf"),
+                                    joint_limit_rad=SNAKE_AXIS_LIMIT, mount_limit_rad=SNAKE_AXIS_LIMIT / 2,
+                                    base_yaw=base_yaw)
+        else:
+            armgen.copy_urdf_arm(opts.iiwa_template or find_iiwa_template(), staged, base_yaw=base_yaw)
+            armgen.write_cone_arm(os.path.join(staged, "robot.urdf"), staged)
         os.makedirs(out_dir, exist_ok=True)
         _clean_outputs(out_dir)
         arm_dir = os.path.join(out_dir, "arm")
         if os.path.isdir(arm_dir):
             shutil.rmtree(arm_dir)
         shutil.copytree(staged, arm_dir)
-        arm = _core.Arm.from_json(os.path.join(arm_dir, "arm.json"))
+        urdf_path = None if opts.arm else os.path.join(arm_dir, "robot.urdf")
+        arm = _core.Arm.from_urdf(urdf_path) if urdf_path else _core.Arm.from_json(os.path.join(arm_dir, "arm.json"))
         chain = kin.Chain.from_arm(arm)
         n = chain.n
 
         # Motion: joints, then the camera on the rig.
-        base_yaw = _rng(opts.seed, "arm").uniform(0, 2 * np.pi)
-        angles = kin.smooth_trajectory(chain, F, opts.fps, opts.seed, speed=3.0 if "fast" in scen else 1.0)
-        T_world_link = kin.forward_kinematics(chain, angles, base_yaw)      # (F, n, 4, 4)
-        rest = kin.forward_kinematics(chain, np.zeros((n, 3)), base_yaw)
+        speed = 3.0 if "fast" in scen else 1.0
+        q = None
+        if urdf_path:
+            q, q_rest = _joint_motion(arm, opts, speed)                    # (F, dofs), (dofs,)
+            T_world_link = np.stack([arm.kinematics.forward(qf) for qf in q])  # (F, n, 4, 4)
+            rest = arm.kinematics.forward(q_rest)
+        else:
+            angles = kin.smooth_trajectory(chain, F, opts.fps, opts.seed, speed=speed)
+            T_world_link = kin.forward_kinematics(chain, angles, base_yaw)      # (F, n, 4, 4)
+            rest = kin.forward_kinematics(chain, np.zeros((n, 3)), base_yaw)
         prox_rest, dist_rest = kin.joint_points_world(chain, rest)
         tip = chain.tip()
         path = [tip]
@@ -610,11 +691,11 @@ def generate(out_dir: str, **options) -> dict:
         for i, link in enumerate(arm.links):
             body_p, housing_p = (os.path.join(parts_dir, f"{link.name}.{p}.stl") for p in ("body", "housing"))
             if not opts.arm and os.path.isfile(body_p):
-                draw.append((_core.Mesh.load(body_p, link.scale), ARM_GREY, T_world_link[:, i], i))
+                draw.append((_core.Mesh.load(body_p), ARM_GREY, T_world_link[:, i], i))
                 if os.path.isfile(housing_p):
-                    draw.append((_core.Mesh.load(housing_p, link.scale), HOUSING_ORANGE, T_world_link[:, i], i))
+                    draw.append((_core.Mesh.load(housing_p), HOUSING_ORANGE, T_world_link[:, i], i))
             else:
-                draw.append((link.mesh, ARM_GREY, T_world_link[:, i], i))
+                draw.append((link.mesh, _link_albedo(opts, i, n), T_world_link[:, i], i))
         extras_dir = os.path.join(out_dir, "extras")
         os.makedirs(extras_dir, exist_ok=True)
         objects = [("body", _body_mesh(), BODY_DARK, np.eye(4))]
@@ -734,7 +815,7 @@ def generate(out_dir: str, **options) -> dict:
         }
         seq_json = {
             "format": "linkseq/1",
-            "arm": "arm/arm.json",
+            "arm": ARM_FILES[opts.arm_model],
             "camera": {"width": W, "height": H, "K": camera.K.tolist(), "dist": [0.0] * 5},
             "fps": float(opts.fps),
             "frames": F,
@@ -745,6 +826,11 @@ def generate(out_dir: str, **options) -> dict:
             "image_ext": ext,
             "meta": meta,
         }
+        if q is not None:
+            _write_joints_csv(os.path.join(out_dir, "gt_joints.csv"), arm.kinematics.dof_names, q)
+            seq_json["ground_truth_joints"] = "gt_joints.csv"
+            meta["arm_type"] = opts.arm_type
+            meta["arm_model_files"] = {m: f"{m}.sequence.json" for m in ARM_MODELS}
         _write_json(os.path.join(out_dir, "sequence.json"), seq_json)
 
         # Visibility per link-frame (vertex fraction as the evaluation counts it, pixels from the labels).
@@ -760,10 +846,38 @@ def generate(out_dir: str, **options) -> dict:
         occl = 1 - pixels.sum() / max(unoccluded.sum(), 1)
         meta["occluded_pixel_fraction"] = round(float(occl), 4)
         _write_json(os.path.join(out_dir, "sequence.json"), seq_json)
+        if q is not None:
+            for m in ARM_MODELS:  # the same images with either arm model
+                _write_json(os.path.join(out_dir, f"{m}.sequence.json"), dict(seq_json, arm=ARM_FILES[m]))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     seconds = time.perf_counter() - t_start
     return {"dir": out_dir, "frames": F, "seconds": seconds, "meta": meta}
+
+
+def _write_joints_csv(path: str, names, q: np.ndarray) -> None:
+    """gt_joints.csv: the header frame,<joint name>,... and one row per frame (radians or metres)."""
+    with open(path, "w") as fh:
+        fh.write("frame," + ",".join(names) + "\n")
+        for f, row in enumerate(np.asarray(q, float)):
+            fh.write(f"{f}," + ",".join(f"{v:.9f}" for v in row) + "\n")
+
+
+def arm_model_sequence(seq_dir: str, model: str) -> str:
+    """The sequence file of a generated sequence that names its arm in ``model`` ("urdf" or "cone"):
+    sequence.json when it does, else the <model>.sequence.json that synth writes beside it (the
+    same images, camera and ground truth)."""
+    if model not in ARM_MODELS:
+        raise ValueError(f"unknown arm model '{model}' (expected one of {', '.join(ARM_MODELS)})")
+    main = os.path.join(os.fspath(seq_dir), "sequence.json")
+    with open(main) as fh:
+        if json.load(fh).get("arm") == ARM_FILES[model]:
+            return main
+    other = os.path.join(os.fspath(seq_dir), f"{model}.sequence.json")
+    if not os.path.isfile(other):
+        raise FileNotFoundError(f"{other}: not found: the sequence has no {model} arm model "
+                                "(synth writes both only for the arms it generates)")
+    return other
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -771,6 +885,20 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     ab = b - a
     s = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-18), 0, 1)
     return np.linalg.norm(p - (a + s[..., None] * ab), axis=-1)
+
+
+def find_iiwa_template() -> str:
+    """The iiwa's robot.urdf in the shared data (``$LINKTRACK_SHARED`` or ../shared beside the checkout)."""
+    rel = os.path.join("data", "sample-iiwa", "arm", "robot.urdf")
+    cands = [os.path.join(os.environ["LINKTRACK_SHARED"], rel)] if os.environ.get("LINKTRACK_SHARED") else []
+    here = os.path.dirname(os.path.abspath(__file__))
+    for base in (os.getcwd(), here):
+        cands += [os.path.join(base, *([".."] * up), "..", "shared", rel) for up in range(5)]
+    for c in cands:
+        if os.path.isfile(c):
+            return os.path.normpath(c)
+    raise FileNotFoundError(f"the iiwa template (shared/{rel}) was not found beside the checkout; "
+                            "give iiwa_template (--iiwa-template) or set LINKTRACK_SHARED")
 
 
 def _version() -> str:
@@ -782,7 +910,8 @@ def _version() -> str:
 # Command line: linktrack synth
 
 def run_cli(args: argparse.Namespace) -> int:
-    opts = {k: getattr(args, k) for k in ("frames", "fps", "width", "height", "fx", "seed", "arm", "links",
+    opts = {k: getattr(args, k) for k in ("frames", "fps", "width", "height", "fx", "seed", "arm", "links", "arm_type",
+                                          "tube_diameter", "arm_model", "iiwa_template",
                                           "scenario", "background", "static_background", "noise", "blur",
                                           "jpeg", "jpeg_quality", "ring_radius", "ring_height", "supersample",
                                           "device")}
@@ -817,6 +946,17 @@ def register(sub) -> None:
                    help="random seed: same seed and options, same bytes (default: %(default)s)")
     p.add_argument("--arm", metavar="DIR", help="use this arm.json (or its folder) instead of generating a snake arm")
     p.add_argument("--links", type=int, default=8, help="links of the generated snake arm (default: %(default)s)")
+    p.add_argument("--arm-type", choices=ARM_TYPES, default="snake",
+                   help="the generated arm: snake (universal joints) or iiwa (a KUKA iiwa 7 from its CAD at 0.3 "
+                        "scale, revolute joints, the base fixed under the drone) (default: %(default)s)")
+    p.add_argument("--tube-diameter", type=float, metavar="M",
+                   help="the snake's tube diameter in metres (default 0.03; flanges 1.4 times it)")
+    p.add_argument("--arm-model", choices=ARM_MODELS, default="urdf",
+                   help="the arm file sequence.json names: urdf (arm/robot.urdf, joints in gt_joints.csv) or cone "
+                        "(arm/arm.json, the cone-model approximation of the same arm); urdf.sequence.json and "
+                        "cone.sequence.json name either (default: %(default)s)")
+    p.add_argument("--iiwa-template", metavar="URDF",
+                   help="the iiwa's robot.urdf with its meshes (default: shared/data/sample-iiwa/arm/robot.urdf)")
     p.add_argument("--scenario", default="basic",
                    help="comma-separated, combinable (default: %(default)s): " + scen_help.replace("%", "%%"))
     p.add_argument("--background", metavar="IMAGE",
