@@ -21,6 +21,14 @@ of its mesh vertices, at the ground-truth pose, project inside the image with
 z > 0. ``overall`` holds the in-view figures of all links pooled, with
 ``all`` and ``out_of_view`` beside them; ``links`` the same per link.
 
+Joint errors: when the sequence names ``ground_truth_joints`` (a URDF arm)
+and the tracking output holds ``joints.csv``, ``joints`` gives per joint the
+median and 90th percentile of the absolute error -- degrees for revolute and
+continuous joints (angles wrapped to +-180 deg), millimetres for prismatic
+ones -- and over all joints and frames the median angular error (and the
+median prismatic one). A frame without a row is missing; it is counted and
+left out of the figures.
+
 Baselines for comparison: :func:`evaluate_baseline` with ``constant`` (keep
 the initial pose) or ``hold_last_seen`` (an oracle that knows the true pose
 while the link is in view and holds the last one seen while it is not, so
@@ -114,6 +122,42 @@ def write_prediction(out_dir: str, seq, poses: Mapping[str, np.ndarray], states:
                     if s is not None and s[f] is not None:
                         fh.write(f"{f},{name},{s[f]},0,0\n")
     return out_dir
+
+
+def read_joints_csv(path: str) -> tuple[list, np.ndarray, np.ndarray]:
+    """A joints CSV (``frame,<joint name>,...``): (names, frames (rows,) int, values (rows, joints) float64)."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: joints file not found")
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+        if len(header) < 2 or header[0].strip() != "frame":
+            raise ValueError(f"{path}: line 1: expected the header frame,<joint name>,... got {','.join(header)!r}")
+        names = [h.strip() for h in header[1:]]
+        frames, rows = [], []
+        for lineno, line in enumerate(fh, start=2):
+            if not line.strip():
+                continue
+            parts = line.strip().split(",")
+            if len(parts) != len(header):
+                raise ValueError(f"{path}: line {lineno}: expected {len(header)} values, got {len(parts)}")
+            try:
+                frames.append(int(parts[0]))
+                rows.append([float(x) for x in parts[1:]])
+            except ValueError:
+                raise ValueError(f"{path}: line {lineno}: not a frame number and numbers: {line.strip()!r}") from None
+    return names, np.asarray(frames, int), np.asarray(rows, float).reshape(len(rows), len(names))
+
+
+def _joints_by_frame(names, frames, values, F: int) -> dict:
+    """joint name -> (F,) with NaN for frames without a row."""
+    out = {}
+    for k, n in enumerate(names):
+        arr = np.full(F, np.nan)
+        ok = (frames >= 0) & (frames < F)
+        arr[frames[ok]] = values[ok, k]
+        out[n] = arr
+    return out
 
 
 # --------------------------------------------------------------------------
@@ -219,6 +263,60 @@ def summarise(err: Mapping[str, np.ndarray], success: np.ndarray, missing: np.nd
     return out
 
 
+def joint_types(seq, names) -> dict:
+    """joint name -> 'revolute' / 'continuous' / 'prismatic': the arm's types where it knows the joint
+    (a URDF arm), else 'revolute' (angles)."""
+    k = seq.arm.kinematics
+    known = dict(zip(k.dof_names, k.dof_types)) if k is not None else {}
+    return {n: known.get(n, "revolute") for n in names}
+
+
+def joint_errors(seq, est: Mapping[str, np.ndarray], frames: np.ndarray) -> dict | None:
+    """Errors of estimated joint positions against the sequence's ground_truth_joints.
+
+    est: joint name -> (seq.frames,) positions, NaN where a frame has none.
+    frames: the frame indices to judge. Returns None when the sequence names
+    no ground-truth joints or no estimated joint matches one by name; else a
+    dict: ``joints`` (name -> type, unit, n, missing, median, p90 of |error|
+    in that unit), ``median_deg`` / ``p90_deg`` over all angular joints and
+    frames (``median_mm`` / ``p90_mm`` over prismatic ones, when there are),
+    ``missing``, ``unmatched`` (true joints without an estimate) and
+    ``per_frame`` (name -> (len(frames),) signed error in that unit).
+    """
+    if not seq.ground_truth_joints:
+        return None
+    names, gframes, gvals = read_joints_csv(seq.ground_truth_joints)
+    gt = _joints_by_frame(names, gframes, gvals, seq.frames)
+    matched = [n for n in names if n in est]
+    if not matched:
+        return None
+    types = joint_types(seq, matched)
+    per_joint, per_frame, pooled = {}, {}, {"deg": [], "mm": []}
+    missing_total = 0
+    for n in matched:
+        e, g = np.asarray(est[n], float)[frames], gt[n][frames]
+        if types[n] == "prismatic":
+            err, unit = 1000 * (e - g), "mm"
+        else:
+            err, unit = np.degrees(np.angle(np.exp(1j * (e - g)))), "deg"   # wrapped to +-180
+        missing = ~np.isfinite(e)
+        missing_total += int(missing.sum())
+        a = np.abs(err[np.isfinite(err)])
+        per_joint[n] = {"type": types[n], "unit": unit, "n": int(len(err)), "missing": int(missing.sum()),
+                        "median": float(np.median(a)) if len(a) else None,
+                        "p90": float(np.percentile(a, 90)) if len(a) else None}
+        per_frame[n] = err
+        pooled[unit].append(a)
+    out = {"joints": per_joint, "missing": missing_total, "unmatched": [n for n in names if n not in est],
+           "per_frame": per_frame}
+    for unit in ("deg", "mm"):
+        if pooled[unit]:
+            a = np.concatenate(pooled[unit])
+            out[f"median_{unit}"] = float(np.median(a)) if len(a) else None
+            out[f"p90_{unit}"] = float(np.percentile(a, 90)) if len(a) else None
+    return out
+
+
 def _masks(in_view: np.ndarray) -> dict:
     return {"in_view": in_view, "out_of_view": ~in_view, "all": np.ones_like(in_view)}
 
@@ -232,13 +330,16 @@ def _by_visibility(in_view: np.ndarray, fn) -> dict:
 
 
 def evaluate_poses(seq, poses: Mapping[str, np.ndarray], states: Mapping[str, np.ndarray] | None = None,
-                   frames: np.ndarray | None = None, prediction: str | None = None) -> dict:
+                   frames: np.ndarray | None = None, prediction: str | None = None,
+                   joints: Mapping[str, np.ndarray] | None = None) -> dict:
     """Accuracy of estimated poses against the sequence's ground truth.
 
     poses: link name -> (frames, 4, 4) T_world_link, NaN rows for missing
     frames (a link absent from the mapping is missing at every frame).
     states: link name -> (frames,) 'tracked'/'filled'/'lost'/None, optional.
     frames: the frame indices to evaluate (default: all of the sequence).
+    joints: joint name -> (frames,) estimated positions, NaN where missing
+    (judged by :func:`joint_errors` when the sequence has true joints).
     Returns the result dict (see :func:`evaluate`).
     """
     seq = open_sequence(seq)
@@ -296,9 +397,11 @@ def evaluate_poses(seq, poses: Mapping[str, np.ndarray], states: Mapping[str, np
         mask = P["state"] == s
         if mask.any():
             by_state[s] = summarise({k: P[k][mask] for k in ERROR_KEYS}, P["success"][mask], P["missing"][mask])
+    joint_result = joint_errors(seq, joints, frames) if joints else None
     return {
         "sequence": seq.dir,
         "prediction": prediction,
+        "joints": joint_result,
         "frames": int(len(frames)),
         "frame_indices": [int(frames[0]), int(frames[-1])],
         "tip_link": tip,
@@ -324,17 +427,22 @@ def evaluate(seq, pred_dir: str, predicted_frames_only: bool = False) -> dict:
     them), ``links`` (the same per link, plus diameter, success threshold,
     state counts), ``by_state`` (figures per status.csv state), ``tip_link``,
     and ``per_frame`` (link name -> per-frame arrays; left out of
-    :func:`to_json`).
+    :func:`to_json`), and ``joints`` (see :func:`joint_errors`; None
+    without true joints or without ``joints.csv`` in pred_dir).
     """
     seq = open_sequence(seq)
     poses, states = read_prediction(pred_dir, seq)
+    joints = None
+    jpath = os.path.join(os.fspath(pred_dir), "joints.csv")
+    if seq.ground_truth_joints and os.path.isfile(jpath):
+        joints = _joints_by_frame(*read_joints_csv(jpath), seq.frames)
     frames = None
     if predicted_frames_only:
         have = np.zeros(seq.frames, bool)
         for arr in poses.values():
             have |= np.all(np.isfinite(arr.reshape(len(arr), -1)), 1)
         frames = np.flatnonzero(have)
-    return evaluate_poses(seq, poses, states, frames=frames, prediction=os.fspath(pred_dir))
+    return evaluate_poses(seq, poses, states, frames=frames, prediction=os.fspath(pred_dir), joints=joints)
 
 
 # --------------------------------------------------------------------------
@@ -393,7 +501,10 @@ def evaluate_baseline(seq, mode: str = "constant") -> dict:
 
 def to_json(result: dict) -> dict:
     """The result without its per-frame arrays, ready for json.dump."""
-    return {k: v for k, v in result.items() if k not in ("per_frame", "frame_list")}
+    out = {k: v for k, v in result.items() if k not in ("per_frame", "frame_list")}
+    if out.get("joints"):
+        out["joints"] = {k: v for k, v in out["joints"].items() if k != "per_frame"}
+    return out
 
 
 def write_json(result: dict, path: str) -> None:
@@ -437,6 +548,24 @@ def format_table(result: dict) -> str:
         parts = [f"{s}: {v['n']} ({_pct(v['success'])} success, ADD {_fmt(v['add_median_mm'])} mm)"
                  for s, v in result["by_state"].items()]
         lines.append("by state: " + "; ".join(parts))
+    if result.get("joints"):
+        lines += [""] + format_joint_table(result["joints"]).splitlines()
+    return "\n".join(lines)
+
+
+def format_joint_table(j: dict) -> str:
+    """The joint errors: one row per joint (median and p90 of |error|), then the overall line."""
+    head = f"{'joint':<16}{'type':>11}{'median':>9}{'p90':>9}{'unit':>6}{'missing':>9}"
+    lines = [head, "-" * len(head)]
+    for name, r in j["joints"].items():
+        lines.append(f"{name:<16}{r['type']:>11}{_fmt(r['median'], '.2f'):>9}{_fmt(r['p90'], '.2f'):>9}"
+                     f"{r['unit']:>6}{r['missing']:>9}")
+    parts = [f"median joint error {_fmt(j.get('median_deg'), '.2f')} deg (p90 {_fmt(j.get('p90_deg'), '.2f')})"]
+    if "median_mm" in j:
+        parts.append(f"prismatic {_fmt(j['median_mm'], '.2f')} mm (p90 {_fmt(j['p90_mm'], '.2f')})")
+    if j["unmatched"]:
+        parts.append(f"no estimate for {', '.join(j['unmatched'])}")
+    lines += ["-" * len(head), "; ".join(parts) + f"; missing {j['missing']}"]
     return "\n".join(lines)
 
 

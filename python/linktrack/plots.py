@@ -4,7 +4,9 @@
 ``axis.png`` (that error over time, one panel per link, the link's states
 from status.csv shaded: tracked green, filled orange, lost red; frames where
 the link is out of view hatched grey), ``tip.png`` (the tip link's distal
-point error), and ``report.md`` with the table and the figures.
+point error), ``joints.png`` (each joint's signed error over time, when the
+evaluation has joint errors), and ``report.md`` with the tables and the
+figures.
 """
 from __future__ import annotations
 
@@ -87,6 +89,33 @@ def plot_tip(result: dict, path: str) -> str:
     return path
 
 
+def plot_joints(result: dict, path: str) -> str:
+    """Each joint's signed error over time (deg, or mm for a prismatic joint), one panel per joint;
+    writes a PNG and returns its path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = np.asarray(result["frame_list"])
+    j = result["joints"]
+    names = list(j["per_frame"])
+    fig, axes = plt.subplots(len(names), 1, figsize=(10, 1.1 * len(names) + 1.0), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        err = j["per_frame"][name]
+        ax.axhline(0, color="k", lw=0.6)
+        ax.plot(frames, err, color="#17becf", lw=1.2)
+        for a, b in _runs(~np.isfinite(err)):
+            ax.axvspan(frames[a] - 0.5, frames[b - 1] + 0.5, color="k", alpha=0.25, lw=0)
+        ax.set_ylabel(f"{name}\n({j['joints'][name]['unit']})", rotation=0, ha="right", va="center", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("frame")
+    fig.suptitle("joint error, estimate - truth (dark: missing)", x=0.02, ha="left", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _md_num(x, spec=".1f"):
     return "–" if x is None else format(x, spec)
 
@@ -111,6 +140,8 @@ def write_report(result: dict, out_dir: str) -> str:
                                                       "axis error (deg)")),
         ("tip error over time", plot_tip(result, os.path.join(out_dir, "tip.png"))),
     ]
+    if result.get("joints"):
+        figs.append(("joint errors over time", plot_joints(result, os.path.join(out_dir, "joints.png"))))
     o = result["overall"]
     lines = [
         "# Tracking accuracy",
@@ -138,6 +169,14 @@ def write_report(result: dict, out_dir: str) -> str:
         lines += ["", "| state | link-frames | success | ADD mm |", "|---|---:|---:|---:|"]
         for s, g in result["by_state"].items():
             lines.append(f"| {s} | {g['n']} | {100 * g['success']:.1f}% | {_md_num(g['add_median_mm'])} |")
+    j = result.get("joints")
+    if j:
+        lines += ["", "| joint | type | median | p90 | unit | missing |", "|---|---|---:|---:|---|---:|"]
+        for name, r in j["joints"].items():
+            lines.append(f"| {name} | {r['type']} | {_md_num(r['median'], '.2f')} | {_md_num(r['p90'], '.2f')} "
+                         f"| {r['unit']} | {r['missing']} |")
+        lines += ["", f"Median joint error over all angular joints and frames: {_md_num(j.get('median_deg'), '.2f')} deg "
+                      f"(p90 {_md_num(j.get('p90_deg'), '.2f')} deg)."]
     lines.append("")
     lines.append("Shading: green tracked, orange filled, red lost (status.csv); hatched: out of view; dark: missing.")
     for title, path in figs:
