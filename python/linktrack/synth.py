@@ -5,6 +5,19 @@
 motion from :mod:`linktrack.kinematics`, a camera on the rig, images rendered
 by :class:`linktrack.Renderer`, camera poses, initial poses and ground truth.
 
+The generated arms are URDF robots (``arm/robot.urdf``): a snake
+(``arm_type="snake"``, ``links`` links, ``tube_diameter``) whose joints and
+mount are universal joints, or the KUKA iiwa 7 (``arm_type="iiwa"``, its CAD
+and URDF copied from the shared sample-iiwa) with revolute joints and its
+base fixed under the body. Their joints move in joint space within the
+limits, the link poses come from the arm's forward kinematics, and the true
+joint positions go to ``gt_joints.csv``. ``arm/arm.json`` beside it is the
+same arm in the cone model (the same link frames), so the same images can be
+tracked either way: ``sequence.json`` names the arm of ``arm_model``
+("urdf" or "cone"), and ``urdf.sequence.json`` / ``cone.sequence.json``
+name each (:func:`arm_model_sequence`). An arm given as ``arm=DIR``
+(arm.json) moves as before, in the cone model's angles.
+
 The scene, in the world frame (z up, origin at the body's underside centre):
 
 - the arm hangs from its mount (``base.world`` of arm.json) and moves with
@@ -24,7 +37,10 @@ across the view between the camera and the arm's main part), ``leaving``
 leave the image), ``lighting`` (a moving light, changing intensity and
 exposure), ``clutter`` (strong edges painted on the environment and static
 foreign meshes -- pipes, boxes, beams -- behind the arm), ``fast`` (joint
-motion three times faster), ``rig`` (wide ring sweeps and pitch changes).
+motion three times faster), ``rig`` (wide ring sweeps and pitch changes),
+``wide`` (a wide-angle lens with strong barrel distortion; ``dist`` gives
+any OpenCV k1, k2, p1, p2, k3: :class:`LensWarp` renders through a pinhole
+camera and resamples).
 Every image gets sensor noise, a slight blur and a small exposure drift.
 
 The same seed and options give byte-identical files. Besides the format's
@@ -61,7 +77,9 @@ SCENARIOS = {
     "clutter": "strong distracting edges: painted shapes on the background, foreign meshes behind the arm",
     "fast": "joint motion three times faster",
     "rig": "wide ring sweeps and pitch changes of the camera rig",
+    "wide": "a wide-angle lens with strong barrel distortion (OpenCV k1 -0.25, k2 0.06 unless --dist)",
 }
+WIDE_DIST = (-0.25, 0.06, 0.0, 0.0, 0.0)
 
 ARM_TYPES = ("snake", "iiwa")
 ARM_MODELS = ("urdf", "cone")
@@ -85,6 +103,7 @@ class Options:
     width: int = 640
     height: int = 480
     fx: float | None = None          # default 280 * width / 640: a 97 x 81 deg view at 640 x 480
+    dist: tuple | None = None        # lens distortion, OpenCV k1, k2, p1, p2, k3 (default: none; 'wide': WIDE_DIST)
     seed: int = 0
     arm: str | None = None           # an existing arm.json (or its folder) instead of a generated arm
     links: int = 8
@@ -125,11 +144,77 @@ def _rng(seed: int, stream: str) -> np.random.Generator:
 # --------------------------------------------------------------------------
 # Camera and rig
 
-def camera_model(width: int, height: int, fx: float | None = None) -> "_core.Camera":
-    """A distortion-free pinhole camera; principal point at the image centre."""
+def camera_model(width: int, height: int, fx: float | None = None, dist=None) -> "_core.Camera":
+    """A pinhole camera, principal point at the image centre; dist: OpenCV k1, k2, p1, p2, k3 (default none)."""
     f = 280.0 * width / 640.0 if fx is None else float(fx)
     K = np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
-    return _core.Camera(K, [0.0] * 5, int(width), int(height))
+    return _core.Camera(K, [0.0] * 5 if dist is None else [float(d) for d in dist], int(width), int(height))
+
+
+def _distort_normalised(x: np.ndarray, y: np.ndarray, d) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's lens model on normalised coordinates (k1, k2, p1, p2, k3)."""
+    k1, k2, p1, p2, k3 = d
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+
+
+class LensWarp:
+    """Distorted images from the pinhole renderer: each frame is rendered by a pinhole camera of the
+    same focal length over the region that the distorted image sees, then resampled (bilinear; labels
+    nearest) at every distorted pixel's ideal position. The inverse of the lens model is solved per
+    pixel to 1e-9 of the normalised coordinates; a model that is not invertible over the image (it
+    folds back) is an error."""
+
+    def __init__(self, camera):
+        self.camera = camera
+        d = list(camera.dist) + [0.0] * (5 - len(camera.dist))
+        self.active = any(v != 0 for v in d)
+        if not self.active:
+            self.render_camera = camera
+            return
+        if len(camera.dist) > 5:
+            raise ValueError("synth: lens distortion takes k1, k2, p1, p2, k3 (five values)")
+        K, W, H = camera.K, camera.width, camera.height
+        u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+        yd = (v - K[1, 2]) / K[1, 1]
+        xd = (u - K[0, 2] - K[0, 1] * yd) / K[0, 0]
+        x, y = xd.copy(), yd.copy()
+        for _ in range(500):  # fixed point x = x - (distort(x) - x_d), as OpenCV's but to convergence
+            fx_, fy_ = _distort_normalised(x, y, d)
+            ex, ey = fx_ - xd, fy_ - yd
+            x, y = x - ex, y - ey
+            if max(np.abs(ex).max(), np.abs(ey).max()) < 1e-12:
+                break
+        fx_, fy_ = _distort_normalised(x, y, d)
+        if not (np.all(np.isfinite(x)) and max(np.abs(fx_ - xd).max(), np.abs(fy_ - yd).max()) < 1e-9):
+            raise ValueError(f"synth: the lens distortion {d} cannot be inverted over the {W}x{H} image "
+                             "(the model folds back): give weaker coefficients")
+        pu = K[0, 0] * x + K[0, 1] * y
+        pv = K[1, 1] * y
+        u0, u1 = int(np.floor(pu.min())) - 2, int(np.ceil(pu.max())) + 2
+        v0, v1 = int(np.floor(pv.min())) - 2, int(np.ceil(pv.max())) + 2
+        Kr = np.array([[K[0, 0], K[0, 1], -u0], [0, K[1, 1], -v0], [0, 0, 1.0]])
+        self.render_camera = _core.Camera(Kr, [0.0] * 5, u1 - u0 + 1, v1 - v0 + 1)
+        self.coords = np.stack([pv - v0, pu - u0])  # (2, H, W) row, column in the render
+
+    def image(self, img: np.ndarray) -> np.ndarray:
+        if not self.active:
+            return img
+        from scipy.ndimage import map_coordinates
+        out = np.empty(self.coords.shape[1:] + (img.shape[2],), np.uint8)
+        for c in range(img.shape[2]):
+            out[..., c] = np.clip(np.rint(map_coordinates(img[..., c].astype(np.float32), self.coords, order=1,
+                                                          mode="nearest")), 0, 255)
+        return out
+
+    def labels(self, lab: np.ndarray) -> np.ndarray:
+        if not self.active:
+            return lab
+        r = np.clip(np.rint(self.coords[0]).astype(int), 0, lab.shape[0] - 1)
+        c = np.clip(np.rint(self.coords[1]).astype(int), 0, lab.shape[1] - 1)
+        return lab[r, c]
 
 
 def rig_pose(ring_angle: np.ndarray, pitch: np.ndarray, radius: float, height: float) -> np.ndarray:
@@ -566,6 +651,10 @@ def _options(options: dict) -> Options:
         raise ValueError(f"synth: fps must be positive, got {o.fps}")
     if o.width < 16 or o.height < 16:
         raise ValueError(f"synth: the image must be at least 16 x 16, got {o.width} x {o.height}")
+    if o.dist is not None:
+        o.dist = tuple(float(x) for x in (o.dist.split(",") if isinstance(o.dist, str) else o.dist))
+        if len(o.dist) != 5 or not all(np.isfinite(o.dist)):
+            raise ValueError(f"synth: dist must be five finite numbers k1,k2,p1,p2,k3, got {o.dist}")
     if o.fx is not None and not o.fx > 0:
         raise ValueError(f"synth: fx must be positive, got {o.fx}")
     if o.links < 1:
@@ -679,7 +768,10 @@ def generate(out_dir: str, **options) -> dict:
         path = path[::-1]                                                   # base ... tip
         n_leave = max(1, (3 * len(path)) // 8)
         leave_point = prox_rest[path[len(path) - n_leave]]
-        camera = camera_model(W, H, opts.fx)
+        dist = opts.dist if opts.dist is not None else (WIDE_DIST if "wide" in scen else None)
+        camera = camera_model(W, H, opts.fx, dist)
+        lens = LensWarp(camera)
+        Wr, Hr = lens.render_camera.width, lens.render_camera.height
         rig = rig_trajectory(opts, scen, camera, chain.base_world, dist_rest[tip], leave_point)
         T_wc = rig["T_world_camera"]
         main = path[: max(1, (len(path) + 1) // 2)]
@@ -725,13 +817,13 @@ def generate(out_dir: str, **options) -> dict:
             load_photo(opts.background), _rng(opts.seed, "environment"), "clutter" in scen, size=env_size)
         static_bg = None
         if opts.static_background:
-            static_bg = _cover_rgb(load_photo(opts.background)[0], W, H)
+            static_bg = _cover_rgb(load_photo(opts.background)[0], Wr, Hr)
             if "clutter" in scen:
                 _paint_clutter(static_bg, _rng(opts.seed, "environment"), 60)
-        rays = env.rays(camera) if env is not None else None
+        rays = env.rays(lens.render_camera) if env is not None else None
 
         meshes = [d[0] for d in draw]
-        renderer = _core.Renderer(camera, meshes, device=opts.device, supersample=int(opts.supersample))
+        renderer = _core.Renderer(lens.render_camera, meshes, device=opts.device, supersample=int(opts.supersample))
         device_name = str(getattr(renderer, "device_name", opts.device or "default"))
         link_of = np.array([d[3] for d in draw])
         arm_only = link_of >= 0
@@ -750,10 +842,10 @@ def generate(out_dir: str, **options) -> dict:
         # while this frame renders. Every frame has its own noise stream, so the bytes do not
         # depend on the scheduling.
         def background(fr):
-            return static_bg if env is None else env.sample(rays, T_wc[fr, :3, :3], (H, W, 3))
+            return static_bg if env is None else env.sample(rays, T_wc[fr, :3, :3], (Hr, Wr, 3))
 
         def finish(fr, image):
-            img = sensor_effects(image, float(light["exposure"][fr]), opts.blur, opts.noise,
+            img = sensor_effects(lens.image(image), float(light["exposure"][fr]), opts.blur, opts.noise,
                                  _rng(opts.seed, f"noise{fr}"))
             _write_image(os.path.join(rgb_dir, f"{fr:06d}.{ext}"), img, opts.jpeg, opts.jpeg_quality)
 
@@ -771,11 +863,11 @@ def generate(out_dir: str, **options) -> dict:
                                       ambient=float(light["ambient"][fr]), specular=0.3, shininess=32.0,
                                       background=bg, light_color=np.full(3, light["gain"][fr]))
                 pending.append(post_pool.submit(finish, fr, res["image"]))
-                lab = res["label"]
+                lab = lens.labels(res["label"])
                 counts = np.bincount(lab[lab >= 0].ravel(), minlength=len(draw))
                 np.add.at(pixels[fr], link_of[arm_only], counts[arm_only])
                 # The arm alone (foreign objects moved behind the camera): its unoccluded pixels.
-                lab = renderer.render_depth_labels(np.where(arm_only[:, None, None], poses, far))["label"]
+                lab = lens.labels(renderer.render_depth_labels(np.where(arm_only[:, None, None], poses, far))["label"])
                 counts = np.bincount(lab[lab >= 0].ravel(), minlength=len(draw))
                 np.add.at(unoccluded[fr], link_of[arm_only], counts[arm_only])
                 while len(pending) > 4:
@@ -816,7 +908,7 @@ def generate(out_dir: str, **options) -> dict:
         seq_json = {
             "format": "linkseq/1",
             "arm": ARM_FILES[opts.arm_model],
-            "camera": {"width": W, "height": H, "K": camera.K.tolist(), "dist": [0.0] * 5},
+            "camera": {"width": W, "height": H, "K": camera.K.tolist(), "dist": list(camera.dist)},
             "fps": float(opts.fps),
             "frames": F,
             "image_dir": "rgb",
@@ -910,7 +1002,7 @@ def _version() -> str:
 # Command line: linktrack synth
 
 def run_cli(args: argparse.Namespace) -> int:
-    opts = {k: getattr(args, k) for k in ("frames", "fps", "width", "height", "fx", "seed", "arm", "links", "arm_type",
+    opts = {k: getattr(args, k) for k in ("frames", "fps", "width", "height", "fx", "dist", "seed", "arm", "links", "arm_type",
                                           "tube_diameter", "arm_model", "iiwa_template",
                                           "scenario", "background", "static_background", "noise", "blur",
                                           "jpeg", "jpeg_quality", "ring_radius", "ring_height", "supersample",
@@ -942,6 +1034,9 @@ def register(sub) -> None:
     p.add_argument("--fx", type=float, default=None,
                    help="focal length in pixels, fx = fy (default: 280 * width / 640, a wide 97 x 81 deg view "
                         "at 640x480 that holds the whole arm from the ring, like the shared sample)")
+    p.add_argument("--dist", metavar="K1,K2,P1,P2,K3",
+                   help="lens distortion (OpenCV model), written into sequence.json and rendered (default: none; "
+                        "the 'wide' scenario: -0.25,0.06,0,0,0)")
     p.add_argument("--seed", type=int, default=0,
                    help="random seed: same seed and options, same bytes (default: %(default)s)")
     p.add_argument("--arm", metavar="DIR", help="use this arm.json (or its folder) instead of generating a snake arm")
