@@ -569,25 +569,68 @@ def run_track(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------
 # Accuracy over generated sequences
 
-# (scenario, links) of the generated set, in turn: every scenario of the
-# evaluation, two combined, and another arm model (6 links).
-ACCURACY_SET = (("basic", 8), ("occluder", 8), ("leaving", 8), ("clutter", 8), ("fast", 8), ("rig", 8),
-                ("basic,lighting", 8), ("clutter,rig", 6))
+# The generated set, in turn: every scenario of the evaluation on the 8-link universal-joint snake, two
+# combined, a 6-link snake, a 12-link thin one, a wide-angle lens, and the iiwa (revolute joints) slow
+# and fast. Each is a URDF arm with its cone-model arm.json beside it (synth's arm models).
+ACCURACY_SET = (
+    {"scenario": "basic", "links": 8}, {"scenario": "occluder", "links": 8}, {"scenario": "leaving", "links": 8},
+    {"scenario": "clutter", "links": 8}, {"scenario": "fast", "links": 8}, {"scenario": "rig", "links": 8},
+    {"scenario": "basic,lighting", "links": 8}, {"scenario": "clutter,rig", "links": 6},
+    {"scenario": "basic", "links": 12, "tube_diameter": 0.016}, {"scenario": "wide", "links": 8},
+    {"scenario": "basic", "arm_type": "iiwa"}, {"scenario": "fast", "arm_type": "iiwa"},
+)
+ARM_MODELS = ("urdf", "cone", "both")
+
+
+def _arm_label(spec: dict) -> str:
+    if spec.get("arm_type") == "iiwa":
+        return "iiwa"
+    return f"snake{spec['links']}" + ("thin" if spec.get("tube_diameter") else "")
 
 
 def _accuracy_specs(sequences: int, seed: int) -> list[dict]:
-    return [{"scenario": ACCURACY_SET[i % len(ACCURACY_SET)][0], "links": ACCURACY_SET[i % len(ACCURACY_SET)][1],
-             "seed": seed + i} for i in range(sequences)]
+    return [dict(ACCURACY_SET[i % len(ACCURACY_SET)], seed=seed + i) for i in range(sequences)]
 
 
-def _track_and_evaluate(path: str, cfg: str) -> tuple[dict, dict, dict]:
-    """Tracks one sequence with a configuration (JSON text): the tracking result, its overall figures
-    and its per-frame ones (per link, as evaluate_poses gives them)."""
+def _joints_of(r: dict, frames: int) -> dict | None:
+    """The tracking result's joint positions as joint name -> (frames,), NaN where a frame has none."""
+    if not r.get("joint_names"):
+        return None
+    out = {n: np.full(frames, np.nan) for n in r["joint_names"]}
+    for row, f in zip(r["joints"], r["frames"]):
+        for n, v in zip(r["joint_names"], row):
+            out[n][f] = v
+    return out
+
+
+def _track_evaluated(path: str, cfg: str) -> tuple[dict, dict]:
+    """Tracks one sequence (a folder or a sequence file) with a configuration (JSON text): the
+    tracking result and its evaluation (with the joint errors where the sequence has true joints)."""
     from .evaluation import evaluate_poses
     from .tracking import track_sequence
     r = track_sequence(path, config=cfg, quiet=True)
-    ev = evaluate_poses(r["sequence"], r["poses"], r["states"])
+    seq = r["sequence"]
+    return r, evaluate_poses(seq, r["poses"], r["states"], joints=_joints_of(r, seq.frames))
+
+
+def _track_and_evaluate(path: str, cfg: str) -> tuple[dict, dict, dict]:
+    """The tracking result, its overall figures and its per-frame ones (per link) of one sequence."""
+    r, ev = _track_evaluated(path, cfg)
     return r, ev["overall"], ev["per_frame"]
+
+
+def _cone_joint_median(path: str, r: dict) -> float | None:
+    """The median joint error of a cone-model tracking result: its link poses turned into the URDF
+    arm's joints (inverse kinematics within the limits), against the true joints."""
+    from . import synth
+    from .evaluation import joint_errors, joints_from_link_poses
+    seq = _core.Sequence.open(synth.arm_model_sequence(path, "urdf"))
+    F = seq.frames
+    poses = {n: np.full((F, 4, 4), np.nan) for n in seq.arm.link_names}
+    for n in poses:
+        poses[n][r["frames"]] = r["poses"][n]
+    j = joint_errors(seq, joints_from_link_poses(seq.arm, poses), np.arange(F))
+    return j.get("median_deg") if j else None
 
 
 def _configs(config: str | None, baseline: str | None) -> tuple[str, str | None]:
@@ -606,24 +649,39 @@ def _add_row(row: dict, path: str, base_cfg: str | None, rows: list, progress) -
 
 
 def _accuracy_task(spec: dict, path: str, frames: int, width: int, height: int, cfg: str,
-                   base_cfg: str | None) -> dict:
-    """One sequence of the set: generated when missing, tracked, evaluated (a task of batch.run_tasks)."""
+                   base_cfg: str | None, arm_model: str = "urdf") -> dict:
+    """One sequence of the set: generated when missing, tracked with the arm model(s) asked for,
+    evaluated (a task of batch.run_tasks)."""
     from . import synth
-    if not os.path.isfile(os.path.join(path, "sequence.json")):
+    if not os.path.isfile(os.path.join(path, "urdf.sequence.json")):
         synth.generate(path, frames=frames, width=width, height=height, progress=False, **spec)
-    r, o, _ = _track_and_evaluate(path, cfg)
-    row = dict(spec, dir=path, success=o["success"], t_median_mm=o["t_median_mm"],
+    main = synth.arm_model_sequence(path, "cone" if arm_model == "cone" else "urdf")
+    r, ev = _track_evaluated(main, cfg)
+    o, j = ev["overall"], ev["joints"]
+    row = dict(scenario=spec["scenario"], links=len(r["poses"]), arm=_arm_label(spec), seed=spec["seed"], dir=path,
+               success=o["success"], t_median_mm=o["t_median_mm"],
                out_of_view_add_mm=o["out_of_view"]["add_median_mm"],
+               joint_median_deg=j.get("median_deg") if j else None,
                step_ms=float(np.median([t["total_ms"] for t in r["timings"]])))
+    if arm_model == "both":
+        rc, evc = _track_evaluated(synth.arm_model_sequence(path, "cone"), cfg)
+        row["cone_success"] = evc["overall"]["success"]
+        row["cone_joint_median_deg"] = _cone_joint_median(path, rc)
     if base_cfg is not None:
-        row["baseline_success"] = _track_and_evaluate(path, base_cfg)[1]["success"]
+        row["baseline_success"] = _track_and_evaluate(main, base_cfg)[1]["success"]
     return row
 
 
-def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, config: str | None = None,
+def bench_accuracy(sequences: int = len(ACCURACY_SET), frames: int = 60, seed: int = 1000, config: str | None = None,
                    cache: str | None = None, width: int = 640, height: int = 480, progress=None,
-                   baseline: str | None = None, ray: str | None = None) -> dict:
+                   baseline: str | None = None, ray: str | None = None, arm_model: str = "urdf") -> dict:
     """Tracks `sequences` generated sequences (ACCURACY_SET in turn, seeds seed, seed+1, ...).
+
+    arm_model: track each sequence's URDF arm ("urdf", joint space), its
+    cone-model arm.json ("cone"), or both ("both": the cone model's figures
+    go to cone_success and cone_joint_median_deg beside the URDF's, the
+    latter from its link poses by inverse kinematics) -- the same images
+    either way.
 
     cache: a folder that keeps the generated sequences, so that another
     configuration runs on the same set (each is generated when missing);
@@ -632,9 +690,10 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
     too, for a paired comparison (one sequence swings by tens of points
     between nearby configurations, so only the differences pair by pair
     tell two apart). progress: called with each sequence's row as it
-    finishes. Returns a dict: rows (scenario, links, seed, dir, success,
-    t_median_mm, out_of_view_add_mm, step_ms, and with a baseline
-    baseline_success), mean_success, stderr_success, config; with a
+    finishes. Returns a dict: rows (scenario, links, arm, seed, dir, success,
+    t_median_mm, out_of_view_add_mm, joint_median_deg (None without joint
+    estimates), step_ms, and with a baseline baseline_success),
+    mean_success, stderr_success, mean_joint_median_deg, config, arm_model; with a
     baseline also baseline, paired (mean and standard error of success -
     baseline_success, sequences better, worse). ray: run the sequences as
     Ray tasks (see batch: "local" or a cluster's address). A sequence that
@@ -643,18 +702,22 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
     from .batch import run_tasks
     if sequences < 1 or frames < 2:
         raise ValueError(f"bench accuracy: need at least 1 sequence of at least 2 frames, got {sequences} x {frames}")
+    if arm_model not in ARM_MODELS:
+        raise ValueError(f"bench accuracy: unknown arm model '{arm_model}' (expected one of {', '.join(ARM_MODELS)})")
     cfg, base_cfg = _configs(config, baseline)
     root = cache or tempfile.mkdtemp(prefix="linktrack-bench-accuracy-")
     specs = _accuracy_specs(sequences, seed)
     tasks = []
     for spec in specs:
-        name = f"{spec['scenario'].replace(',', '+')}-{spec['links']}links-seed{spec['seed']}-{frames}f-{width}x{height}"
-        tasks.append((spec, os.path.join(root, name), frames, width, height, cfg, base_cfg))
+        name = f"{spec['scenario'].replace(',', '+')}-{_arm_label(spec)}-seed{spec['seed']}-{frames}f-{width}x{height}"
+        tasks.append((spec, os.path.join(root, name), frames, width, height, cfg, base_cfg, arm_model))
 
     def finished(i, row):
         if "error" in row and "success" not in row:
-            row = dict(specs[i], dir=tasks[i][1], success=None, t_median_mm=None, out_of_view_add_mm=None,
-                       step_ms=None, error=row["error"])
+            row = dict(scenario=specs[i]["scenario"], links=specs[i].get("links"), arm=_arm_label(specs[i]),
+                       seed=specs[i]["seed"], dir=tasks[i][1], success=None, t_median_mm=None,
+                       out_of_view_add_mm=None, joint_median_deg=None, step_ms=None, error=row["error"],
+                       **({"cone_success": None, "cone_joint_median_deg": None} if arm_model == "both" else {}))
         rows_by_index[i] = row
         if progress:
             progress(row)
@@ -669,7 +732,14 @@ def bench_accuracy(sequences: int = 16, frames: int = 90, seed: int = 1000, conf
     mean, stderr = _mean_stderr([r["success"] for r in rows
                                  if r["success"] is not None and np.isfinite(r["success"])])
     out = {"rows": rows, "config": config or "defaults", "frames": frames, "machine": machine(),
-           "mean_success": mean, "stderr_success": stderr}
+           "arm_model": arm_model, "mean_success": mean, "stderr_success": stderr}
+    joint = [r["joint_median_deg"] for r in rows if r["joint_median_deg"] is not None]
+    out["mean_joint_median_deg"] = float(np.mean(joint)) if joint else None
+    if arm_model == "both":
+        out["mean_cone_success"] = _mean_stderr([r["cone_success"] for r in rows if r["cone_success"] is not None])[0]
+        cj = [r["cone_joint_median_deg"] for r in rows if r["cone_joint_median_deg"] is not None]
+        out["mean_cone_joint_median_deg"] = float(np.mean(cj)) if cj else None
+
     if base_cfg is not None:
         d = np.array([r["success"] - r["baseline_success"] for r in rows
                       if r["success"] is not None and r.get("baseline_success") is not None], float)
@@ -684,8 +754,10 @@ def _accuracy_row(r: dict) -> str:
     def num(x, spec):
         return "-" if x is None or not np.isfinite(x) else format(x, spec)
 
-    line = (f"{r['scenario']:<18}{r['links']:>6}{r['seed']:>7}{_pct(r['success']):>10}{num(r['t_median_mm'], '.1f'):>10}"
-            f"{num(r['out_of_view_add_mm'], '.1f'):>12}{num(r['step_ms'], '.1f'):>9}")
+    line = (f"{r['scenario']:<18}{r['arm']:<12}{r['seed']:>6}{_pct(r['success']):>10}{num(r['t_median_mm'], '.1f'):>10}"
+            f"{num(r['out_of_view_add_mm'], '.1f'):>12}{num(r['joint_median_deg'], '.2f'):>10}{num(r['step_ms'], '.1f'):>9}")
+    if "cone_success" in r:
+        line += f"{_pct(r['cone_success']):>9}{num(r['cone_joint_median_deg'], '.2f'):>10}"
     if "baseline_success" in r:
         line += f"{_pct(r['baseline_success']):>11}"
     if r.get("error"):
@@ -693,9 +765,9 @@ def _accuracy_row(r: dict) -> str:
     return line
 
 
-def _accuracy_header(baseline: bool) -> str:
-    head = (f"{'scenario':<18}{'links':>6}{'seed':>7}{'success':>10}{'t mm':>10}{'out ADD mm':>12}{'ms':>9}"
-            + (f"{'baseline':>11}" if baseline else ""))
+def _accuracy_header(baseline: bool, cone: bool = False) -> str:
+    head = (f"{'scenario':<18}{'arm':<12}{'seed':>6}{'success':>10}{'t mm':>10}{'out ADD mm':>12}{'joint deg':>10}"
+            f"{'ms':>9}" + (f"{'cone':>9}{'cone deg':>10}" if cone else "") + (f"{'baseline':>11}" if baseline else ""))
     return head + "\n" + "-" * len(head)
 
 
@@ -704,18 +776,27 @@ def run_accuracy(args: argparse.Namespace) -> int:
     print(f"{args.sequences} generated sequences of {args.frames} frames (seeds {args.seed}-"
           f"{args.seed + args.sequences - 1}), config: {args.config or 'defaults'}")
     print("success: in-view link-frames (at least half inside the image) with ADD < 10% of the link's diameter; "
-          "t: median translation error in view; out ADD: median ADD of links out of view")
+          "t: median translation error in view; out ADD: median ADD of links out of view; joint: median joint "
+          f"error over all joints and frames; arm model: {args.arm_model}"
+          + (" (columns 'cone': the cone model's success on the same images, and its median joint error, "
+             "its link poses turned into joints by inverse kinematics)" if args.arm_model == "both" else ""))
     if args.baseline:
         print(f"baseline: {args.baseline}, tracked on every sequence too (column 'baseline')")
-    header = _accuracy_header(bool(args.baseline))
+    header = _accuracy_header(bool(args.baseline), args.arm_model == "both")
     print(header, flush=True)
-    r = bench_accuracy(args.sequences, args.frames, args.seed, args.config, args.cache,
+    r = bench_accuracy(args.sequences, args.frames, args.seed, args.config, args.cache, args.width, args.height,
                        progress=lambda row: print(_accuracy_row(row), flush=True), baseline=args.baseline,
-                       ray=args.ray)
+                       ray=args.ray, arm_model=args.arm_model)
     print("-" * len(header.splitlines()[0]))
     if r["mean_success"] is not None:
         se = "" if r["stderr_success"] is None else f" +- {100 * r['stderr_success']:.1f} (standard error)"
         print(f"mean in-view success {100 * r['mean_success']:.1f}%{se} over {len(r['rows'])} sequences")
+    if r.get("mean_cone_success") is not None:
+        print(f"mean in-view success with the cone model on the same images {100 * r['mean_cone_success']:.1f}%"
+              + ("" if r.get("mean_cone_joint_median_deg") is None else
+                 f", mean median joint error {r['mean_cone_joint_median_deg']:.2f} deg"))
+    if r["mean_joint_median_deg"] is not None:
+        print(f"mean of the sequences' median joint errors {r['mean_joint_median_deg']:.2f} deg")
     p = r.get("paired")
     if p and p["mean"] is not None:
         se = "" if p["stderr"] is None else f" +- {100 * p['stderr']:.1f} (standard error)"
@@ -802,8 +883,15 @@ def register(sub, more=()) -> None:
                       description="Generates sequences over the evaluation's scenarios (another arm model among "
                                   "them) at fixed seeds, tracks each and prints its in-view success, then the "
                                   "mean with its standard error. --cache keeps the sequences for the next run.")
-    a.add_argument("--sequences", type=int_at_least(1), default=16, help="how many (default 16)")
-    a.add_argument("--frames", type=int_at_least(2), default=90, help="frames per sequence (default 90)")
+    a.add_argument("--sequences", type=int_at_least(1), default=len(ACCURACY_SET),
+                   help=f"how many (default {len(ACCURACY_SET)}: each kind once)")
+    a.add_argument("--frames", type=int_at_least(2), default=60, help="frames per sequence (default 60)")
+    a.add_argument("--width", type=int_at_least(16), default=640, help="image width (default 640)")
+    a.add_argument("--height", type=int_at_least(16), default=480, help="image height (default 480)")
+    a.add_argument("--arm-model", choices=ARM_MODELS, default="urdf",
+                   help="track the URDF arms in joint space (urdf), their cone-model arm.json (cone), or both on "
+                        "the same images (default urdf)")
+
     a.add_argument("--seed", type=int_at_least(0), default=1000, help="first seed (default 1000)")
     a.add_argument("--config", metavar="FILE", help="tracker configuration (JSON; default: the defaults)")
     a.add_argument("--cache", metavar="DIR", help="keep the generated sequences here and reuse them")

@@ -91,8 +91,30 @@ def test_bench_accuracy_generates_tracks_and_reuses_its_set(tmp_path, capsys):
     assert f"{100 * r['mean_success']:.1f}%" in out
     assert sorted(p.name for p in (tmp_path / "set").iterdir()) == sorted(
         os.path.basename(row["dir"]) for row in r["rows"])
-    # Another arm model comes in the set: its 6-link entry.
-    assert ("clutter,rig", 6) in bench.ACCURACY_SET
+    # Other arms come in the set: 6 and 12 links (thin), a wide-angle lens, the iiwa slow and fast.
+    kinds = {(s["scenario"], bench._arm_label(s)) for s in bench.ACCURACY_SET}
+    assert {("clutter,rig", "snake6"), ("basic", "snake12thin"), ("wide", "snake8"), ("basic", "iiwa"),
+            ("fast", "iiwa")} <= kinds
+    assert [row["arm"] for row in r["rows"]] == ["snake8", "snake8"]
+    assert all(row["joint_median_deg"] is not None and row["joint_median_deg"] >= 0 for row in r["rows"])
+
+
+def test_bench_accuracy_tracks_the_same_images_with_either_arm_model(tmp_path, capsys):
+    cache = str(tmp_path / "set")
+    rc, out, err = run(["accuracy", "--sequences", "1", "--frames", "3", "--seed", "7", "--cache", cache,
+                        "--width", "160", "--height", "120", "--arm-model", "both"], capsys)
+    assert rc == 0, err
+    assert "joint deg" in out and "cone model's success on the same images" in out, out
+    assert "mean of the sequences' median joint errors" in out
+    urdf = bench.bench_accuracy(1, 3, 7, cache=cache, width=160, height=120)
+    cone = bench.bench_accuracy(1, 3, 7, cache=cache, width=160, height=120, arm_model="cone")
+    both = bench.bench_accuracy(1, 3, 7, cache=cache, width=160, height=120, arm_model="both")
+    assert len(os.listdir(cache)) == 1  # one set of images for the three
+    assert both["rows"][0]["success"] == urdf["rows"][0]["success"]
+    assert both["rows"][0]["cone_success"] == cone["rows"][0]["success"]
+    assert urdf["rows"][0]["joint_median_deg"] is not None and both["mean_cone_success"] == cone["mean_success"]
+    with pytest.raises(ValueError, match="unknown arm model"):
+        bench.bench_accuracy(1, 3, 7, cache=cache, arm_model="ball")
 
 
 def test_bench_engine_without_the_sample_generates_an_arm(monkeypatch, capsys):
