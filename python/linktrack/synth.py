@@ -181,14 +181,17 @@ class LensWarp:
         yd = (v - K[1, 2]) / K[1, 1]
         xd = (u - K[0, 2] - K[0, 1] * yd) / K[0, 0]
         x, y = xd.copy(), yd.copy()
-        for _ in range(500):  # fixed point x = x - (distort(x) - x_d), as OpenCV's but to convergence
+        with np.errstate(over="ignore", invalid="ignore"):  # a model that folds back diverges: caught below
+            for _ in range(500):  # fixed point x = x - (distort(x) - x_d), as OpenCV's but to convergence
+                fx_, fy_ = _distort_normalised(x, y, d)
+                ex, ey = fx_ - xd, fy_ - yd
+                x, y = x - ex, y - ey
+                err = max(np.abs(ex).max(), np.abs(ey).max())
+                if not err >= 1e-12:  # converged, or NaN
+                    break
             fx_, fy_ = _distort_normalised(x, y, d)
-            ex, ey = fx_ - xd, fy_ - yd
-            x, y = x - ex, y - ey
-            if max(np.abs(ex).max(), np.abs(ey).max()) < 1e-12:
-                break
-        fx_, fy_ = _distort_normalised(x, y, d)
-        if not (np.all(np.isfinite(x)) and max(np.abs(fx_ - xd).max(), np.abs(fy_ - yd).max()) < 1e-9):
+            resid = max(np.abs(fx_ - xd).max(), np.abs(fy_ - yd).max())
+        if not (np.all(np.isfinite(x)) and resid < 1e-9):
             raise ValueError(f"synth: the lens distortion {d} cannot be inverted over the {W}x{H} image "
                              "(the model folds back): give weaker coefficients")
         pu = K[0, 0] * x + K[0, 1] * y

@@ -239,3 +239,95 @@ def test_cli_eval_bad_input(seq, tmp_path, which):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and "not found" in p.stderr, p.stderr
+
+
+# --------------------------------------------------------------------------
+# Joint errors (a URDF arm with ground_truth_joints)
+
+def write_urdf_sequence(out: str, frames: int = FRAMES) -> str:
+    """The plain sequence with its arm as a URDF snake whose j3_y joint slides (prismatic, metres)
+    instead of turning, and gt_joints.csv; grey images."""
+    from linktrack import armgen
+    write_plain_sequence(out, frames)
+    urdf = os.path.join(out, "arm", "robot.urdf")
+    armgen.write_snake_urdf(os.path.join(out, "arm", "arm.json"), urdf, joint_limit_rad=0.3, mount_limit_rad=0.1)
+    text = open(urdf).read()
+    old = '<joint name="j3_y" type="revolute">'
+    assert old in text
+    open(urdf, "w").write(text.replace(old, '<joint name="j3_y" type="prismatic">'))
+    arm = linktrack.Arm.from_urdf(urdf)
+    k = arm.kinematics
+    q = kin.joint_trajectory(k.lower, k.upper, frames, 30.0, seed=2, rms=0.1)
+    T = np.stack([k.forward(qf) for qf in q])
+    for i, name in enumerate(arm.link_names):
+        linktrack.write_tum(os.path.join(out, "gt", f"{name}.txt"), list(range(frames)), T[:, i], 30.0)
+    with open(os.path.join(out, "initial_link_poses.json"), "w") as fh:
+        json.dump({n: T[0, i].tolist() for i, n in enumerate(arm.link_names)}, fh)
+    with open(os.path.join(out, "gt_joints.csv"), "w") as fh:
+        fh.write("frame," + ",".join(k.dof_names) + "\n")
+        for f in range(frames):
+            fh.write(f"{f}," + ",".join(repr(float(v)) for v in q[f]) + "\n")
+    meta = json.load(open(os.path.join(out, "sequence.json")))
+    meta.update(arm="arm/robot.urdf", ground_truth_joints="gt_joints.csv")
+    json.dump(meta, open(os.path.join(out, "sequence.json"), "w"))
+    return out
+
+
+def test_joint_errors_of_a_known_perturbation(tmp_path):
+    seq = linktrack.Sequence.open(write_urdf_sequence(str(tmp_path / "seq")))
+    names, frames, q = E.read_joints_csv(seq.ground_truth_joints)
+    assert dict(zip(names, seq.arm.kinematics.dof_types))["j3_y"] == "prismatic"
+    est = q.copy()
+    est[:, names.index("j1_x")] += np.radians(2.0)
+    est[:, names.index("j2_x")] += 2 * np.pi + np.radians(1.0)  # a full turn more: 1 deg off
+    est[:, names.index("j3_y")] -= 0.003                          # 3 mm
+    pred = E.write_prediction(str(tmp_path / "pred"), seq, seq.ground_truth)
+    with open(os.path.join(pred, "joints.csv"), "w") as fh:
+        fh.write("frame," + ",".join(names) + "\n")
+        for f in range(FRAMES):
+            if f != 3:  # frame 3 has no row: missing
+                fh.write(f"{f}," + ",".join(repr(float(v)) for v in est[f]) + "\n")
+    r = E.evaluate(seq, pred)
+    j = r["joints"]["joints"]
+    assert j["j1_x"]["median"] == pytest.approx(2.0, abs=1e-6) and j["j1_x"]["p90"] == pytest.approx(2.0, abs=1e-6)
+    assert j["j2_x"]["median"] == pytest.approx(1.0, abs=1e-6) and j["j2_x"]["unit"] == "deg"
+    assert j["j3_y"]["unit"] == "mm" and j["j3_y"]["median"] == pytest.approx(3.0, abs=1e-6)
+    assert j["mount_y"]["median"] == pytest.approx(0.0, abs=1e-6)
+    assert all(v["missing"] == 1 and v["n"] == FRAMES for v in j.values())
+    assert r["joints"]["missing"] == len(names)
+    # Pooled over the 7 angular joints and 11 frames: 55 zeros, 11 of 1 deg, 11 of 2 deg.
+    assert r["joints"]["median_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert r["joints"]["p90_deg"] == pytest.approx(2.0, abs=1e-6)
+    assert r["joints"]["median_mm"] == pytest.approx(3.0, abs=1e-6)
+    np.testing.assert_allclose(r["joints"]["per_frame"]["j3_y"][[0, 5]], [-3.0, -3.0], atol=1e-6)
+    assert np.isnan(r["joints"]["per_frame"]["j1_x"][3])
+    table = E.format_table(r)
+    assert "median joint error 0.00 deg (p90 2.00)" in table and "prismatic 3.00 mm" in table
+    E.write_json(r, str(tmp_path / "r.json"))
+    js = json.loads((tmp_path / "r.json").read_text())["joints"]
+    assert "per_frame" not in js and js["joints"]["j1_x"]["median"] == pytest.approx(2.0, abs=1e-6)
+    from linktrack.plots import write_report
+    text = open(write_report(r, str(tmp_path / "plots"))).read()
+    assert "(joints.png)" in text and "| j3_y | prismatic |" in text
+    assert Image.open(tmp_path / "plots" / "joints.png").size[0] > 300
+    # No joints.csv: no joint section; a joints file that names no true joint: none either.
+    os.remove(os.path.join(pred, "joints.csv"))
+    assert E.evaluate(seq, pred)["joints"] is None
+    assert E.joint_errors(seq, {"elbow": np.zeros(FRAMES)}, np.arange(FRAMES)) is None
+
+
+def test_cli_eval_prints_the_joint_errors(tmp_path):
+    seq = linktrack.Sequence.open(write_urdf_sequence(str(tmp_path / "seq")))
+    pred = E.write_prediction(str(tmp_path / "pred"), seq, seq.ground_truth)
+    names, frames, q = E.read_joints_csv(seq.ground_truth_joints)
+    with open(os.path.join(pred, "joints.csv"), "w") as fh:
+        fh.write("frame," + ",".join(names[:3]) + "\n")  # only three joints estimated
+        for f in range(FRAMES):
+            fh.write(f"{f}," + ",".join(repr(float(v) + 0.01) for v in q[f, :3]) + "\n")
+    p = run_cli("eval", seq.dir, pred, "--json", str(tmp_path / "r.json"))
+    assert p.returncode == 0, p.stderr
+    assert "median joint error 0.57 deg" in p.stdout and "no estimate for j1_y" in p.stdout, p.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["joints"]["median_deg"] == pytest.approx(0.573, abs=1e-3)
+    (tmp_path / "bad.csv").write_text("time,a\n0,1\n")
+    with pytest.raises(ValueError, match="bad.csv: line 1"):
+        E.read_joints_csv(str(tmp_path / "bad.csv"))

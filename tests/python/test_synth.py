@@ -166,6 +166,7 @@ def test_cli_synth_help_documents_the_options():
     p = run_cli("synth", "--help")
     assert p.returncode == 0
     for flag in ("--frames", "--fps", "--width", "--height", "--fx", "--seed", "--arm", "--links", "--scenario",
+                 "--arm-type", "--tube-diameter", "--arm-model", "--dist", "--iiwa-template",
                  "--background", "--noise", "--blur", "--jpeg", "--ring-radius", "--ring-height", "--device"):
         assert flag in p.stdout, flag
     for scen in synth.SCENARIOS:
@@ -192,3 +193,163 @@ def test_replacing_a_sequence_with_its_own_arm_and_refusing_other_folders(tmp_pa
     with pytest.raises(ValueError, match="holds no sequence"):
         synth.generate(str(other), **opts)
     assert (other / "keep.txt").exists()
+
+
+# --------------------------------------------------------------------------
+# URDF arms
+
+TINY = dict(frames=5, width=160, height=120, progress=False)
+IIWA = os.path.join(os.path.dirname(SAMPLE), "sample-iiwa", "arm", "robot.urdf")
+
+
+def _fk_matches_ground_truth(seq) -> np.ndarray:
+    """FK of gt_joints.csv against gt/: asserts 1e-6 m and returns the joint positions."""
+    k = seq.arm.kinematics
+    names, frames, q = E.read_joints_csv(seq.ground_truth_joints)
+    assert names == k.dof_names and list(frames) == list(range(seq.frames))
+    gt = seq.ground_truth
+    for f in range(seq.frames):
+        T = k.forward(q[f])
+        for i, name in enumerate(seq.arm.link_names):
+            np.testing.assert_allclose(T[i], gt[name][f], atol=1e-6, err_msg=f"{name} frame {f}")
+    assert np.all(q >= np.asarray(k.lower) - 1e-9) and np.all(q <= np.asarray(k.upper) + 1e-9)
+    return q
+
+
+@needs_renderer
+def test_snake_urdf_sequence_joints_reproduce_the_link_poses(tmp_path):
+    out = str(tmp_path / "seq")
+    synth.generate(out, links=4, seed=3, **TINY)
+    meta = json.load(open(os.path.join(out, "sequence.json")))
+    assert meta["arm"] == "arm/robot.urdf" and meta["ground_truth_joints"] == "gt_joints.csv"
+    seq = linktrack.Sequence.open(out)
+    k = seq.arm.kinematics
+    assert k is not None and k.root_is_world
+    assert k.dof_names == ["mount_x", "mount_y", "j1_x", "j1_y", "j2_x", "j2_y", "j3_x", "j3_y"]
+    assert set(k.dof_types) == {"revolute"}
+    np.testing.assert_allclose(k.upper, [synth.SNAKE_AXIS_LIMIT / 2] * 2 + [synth.SNAKE_AXIS_LIMIT] * 6)
+    q = _fk_matches_ground_truth(seq)
+    assert np.ptp(q, axis=0).min() > 0  # every joint moves
+    # The cone model of the same arm: the same link frames, its joints closed, bends within 30 deg.
+    cone = linktrack.Sequence.open(synth.arm_model_sequence(out, "cone"))
+    assert cone.arm.kinematics is None and cone.arm.link_names == seq.arm.link_names
+    assert [j.max_bend_deg for j in cone.arm.joints] == [synth.SNAKE_BEND_DEG] * 3
+    gt = cone.ground_truth
+    T = np.stack([gt[n] for n in cone.arm.link_names], 1)
+    assert kin.joint_gaps(cone.arm, T).max() < 1e-6
+    assert np.all(kin.bend_angles_deg(cone.arm, T) <= synth.SNAKE_BEND_DEG + 1e-6)
+    np.testing.assert_array_equal(cone.image(2), seq.image(2))
+    assert synth.arm_model_sequence(out, "urdf") == os.path.join(out, "sequence.json")
+
+
+@needs_renderer
+def test_arm_model_switch_names_the_cone_arm(tmp_path):
+    out = str(tmp_path / "seq")
+    synth.generate(out, links=3, arm_model="cone", **TINY)
+    assert json.load(open(os.path.join(out, "sequence.json")))["arm"] == "arm/arm.json"
+    assert linktrack.Sequence.open(out).arm.kinematics is None
+    urdf = synth.arm_model_sequence(out, "urdf")
+    assert os.path.basename(urdf) == "urdf.sequence.json"
+    assert linktrack.Sequence.open(urdf).arm.kinematics.num_dofs == 6
+    with pytest.raises(ValueError, match="unknown arm model"):
+        synth.arm_model_sequence(out, "ball")
+    # An arm.json given with arm= has no URDF: the sequence stays in the cone model.
+    other = str(tmp_path / "other")
+    synth.generate(other, arm=os.path.join(out, "arm"), **TINY)
+    assert "ground_truth_joints" not in json.load(open(os.path.join(other, "sequence.json")))
+    with pytest.raises(FileNotFoundError, match="no urdf arm model"):
+        synth.arm_model_sequence(other, "urdf")
+
+
+@needs_renderer
+def test_thin_and_long_snakes(tmp_path):
+    out = str(tmp_path / "thin")
+    synth.generate(out, links=12, tube_diameter=0.012, **TINY)
+    seq = linktrack.Sequence.open(out)
+    assert len(seq.arm) == 12 and seq.arm.kinematics.num_dofs == 24
+    v = np.asarray(seq.arm.links[3].mesh.vertices, float)
+    assert np.hypot(v[:, 0], v[:, 1]).max() < 0.02  # flanges 1.4 x 12 mm, housing and bolt: well below 30 mm
+    _fk_matches_ground_truth(seq)
+    with pytest.raises(ValueError, match="tube_diameter"):
+        synth.generate(str(tmp_path / "x"), tube_diameter=-1.0, **TINY)
+    with pytest.raises(ValueError, match="arm_type"):
+        synth.generate(str(tmp_path / "x"), arm_type="scara", **TINY)
+
+
+@needs_renderer
+def test_iiwa_sequence_from_its_cad(tmp_path):
+    if not os.path.isfile(IIWA):
+        pytest.skip("../shared is absent: no iiwa template")
+    out = str(tmp_path / "iiwa")
+    synth.generate(out, arm_type="iiwa", iiwa_template=IIWA, scenario="fast", **TINY)
+    seq = linktrack.Sequence.open(out)
+    k = seq.arm.kinematics
+    assert k.dof_names == [f"joint{i}" for i in range(1, 8)] and set(k.dof_types) == {"revolute"}
+    assert len(os.listdir(os.path.join(out, "arm", "meshes"))) == 8
+    q = _fk_matches_ground_truth(seq)
+    assert np.ptp(q, axis=0).min() > 0.01
+    gt = seq.ground_truth
+    np.testing.assert_allclose(gt["link0"], np.repeat(gt["link0"][:1], seq.frames, 0), atol=1e-12)  # bolted on
+    # The cone model: as the shared sample's arm.json (1 deg for the joints about a link's own axis).
+    cone = linktrack.Sequence.open(synth.arm_model_sequence(out, "cone"))
+    assert [j.max_bend_deg for j in cone.arm.joints] == [1.0, 120.0, 1.0, 120.0, 1.0, 120.0, 1.0]
+    T = np.stack([gt[n] for n in cone.arm.link_names], 1)
+    assert kin.joint_gaps(cone.arm, T).max() < 1e-6
+    for a, b in zip(seq.arm.links, cone.arm.links):  # the cone arm's meshes in the URDF link frames
+        np.testing.assert_allclose(np.asarray(a.mesh.vertices).mean(0), np.asarray(b.mesh.vertices).mean(0), atol=1e-6)
+        np.testing.assert_allclose(a.proximal, b.proximal, atol=1e-9)
+
+
+def test_joint_trajectory_stays_within_limits_about_its_centre():
+    lo, hi = np.array([-0.2, -1.0, 0.0, -np.inf]), np.array([0.2, 2.0, 0.0, np.inf])
+    q = kin.joint_trajectory(lo, hi, 400, 30.0, seed=1, rms=[0.5, 0.3, 0.3, 0.4], centre=[0, 1.5, 0, 0])
+    assert q.shape == (400, 4)
+    assert np.all(q >= lo) and np.all(q <= hi)
+    assert np.all(q[:, 0] <= 0.95 * 0.2) and np.all(q[:, 1] <= 1.5 + 0.95 * 0.5)
+    np.testing.assert_array_equal(q[:, 2], 0.0)  # no room: stays put
+    assert abs(np.mean(q[:, 3])) < 0.2 and 0.2 < np.std(q[:, 3]) < 0.6
+    fast = kin.joint_trajectory(lo, hi, 400, 30.0, seed=1, rms=[0.5, 0.3, 0.3, 0.4], centre=[0, 1.5, 0, 0], speed=3)
+    assert np.abs(np.diff(fast[:, 3])).mean() > 2 * np.abs(np.diff(q[:, 3])).mean()
+    np.testing.assert_array_equal(q, kin.joint_trajectory(lo, hi, 400, 30.0, seed=1, rms=[0.5, 0.3, 0.3, 0.4],
+                                                            centre=[0, 1.5, 0, 0]))
+    with pytest.raises(ValueError, match="lower <= upper"):
+        kin.joint_trajectory([1.0], [0.0], 10, 30.0, rms=0.1)
+
+
+def test_snake_urdf_needs_links_along_z(tmp_path):
+    from linktrack import armgen
+    path = linktrack.make_snake_arm(str(tmp_path / "arm"), n_links=2)
+    j = json.load(open(path))
+    j["links"][1]["distal"] = [0.01, 0.0, 0.044]
+    json.dump(j, open(path, "w"))
+    with pytest.raises(ValueError, match="link1"):
+        armgen.write_snake_urdf(path, str(tmp_path / "r.urdf"), joint_limit_rad=0.3, mount_limit_rad=0.1)
+
+
+def test_lens_warp_inverts_the_camera_model():
+    cam = synth.camera_model(320, 240, None, synth.WIDE_DIST)
+    w = synth.LensWarp(cam)
+    Kr = w.render_camera.K
+    assert w.render_camera.width > 320 and w.render_camera.height > 240 and not w.render_camera.dist[0]
+    rows, cols = w.coords
+    x, y = (cols - Kr[0, 2]) / Kr[0, 0], (rows - Kr[1, 2]) / Kr[1, 1]
+    px = cam.project(np.stack([x.ravel(), y.ravel(), np.ones(x.size)], 1))
+    u, v = np.meshgrid(np.arange(320.0), np.arange(240.0))
+    assert np.abs(px[:, 0] - u.ravel()).max() < 1e-6 and np.abs(px[:, 1] - v.ravel()).max() < 1e-6
+    assert not synth.LensWarp(synth.camera_model(320, 240)).active
+    with pytest.raises(ValueError, match="cannot be inverted"):
+        synth.LensWarp(synth.camera_model(320, 240, None, (-0.9, 0, 0, 0, 0)))
+
+
+@needs_renderer
+def test_wide_scenario_writes_its_distortion(tmp_path):
+    out = str(tmp_path / "wide")
+    synth.generate(out, scenario="wide", links=3, **TINY)
+    seq = linktrack.Sequence.open(out)
+    assert list(seq.camera.dist) == list(synth.WIDE_DIST)
+    assert seq.image(0).shape == (120, 160, 3)
+    custom = str(tmp_path / "custom")
+    synth.generate(custom, dist="-0.1,0.01,0.001,0,0", links=3, **TINY)
+    assert list(linktrack.Sequence.open(custom).camera.dist) == [-0.1, 0.01, 0.001, 0.0, 0.0]
+    with pytest.raises(ValueError, match="five finite numbers"):
+        synth.generate(str(tmp_path / "x"), dist="1,2", **TINY)
