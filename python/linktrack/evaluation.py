@@ -317,6 +317,27 @@ def joint_errors(seq, est: Mapping[str, np.ndarray], frames: np.ndarray) -> dict
     return out
 
 
+def joints_from_link_poses(urdf_arm, poses: Mapping[str, np.ndarray], q0=None) -> dict:
+    """The joint positions nearest each frame's link poses (inverse kinematics of a URDF arm, within its
+    limits), so that a tracker without joints (the cone model) can be judged in joint space too.
+
+    poses: link name -> (frames, 4, 4) T_world_link (NaN rows: missing); every link of urdf_arm
+    must be there. Each frame starts from the previous frame's answer (q0 first, default zero
+    clamped into the limits). Returns joint name -> (frames,), NaN where a frame's poses are missing.
+    """
+    k = urdf_arm.kinematics
+    if k is None:
+        raise ValueError("joints_from_link_poses: the arm has no joints (a cone-model arm)")
+    T = np.stack([np.asarray(poses[n], float) for n in urdf_arm.link_names], 1)  # (F, n, 4, 4)
+    q = np.clip(np.zeros(k.num_dofs) if q0 is None else np.asarray(q0, float), k.lower, k.upper)
+    out = np.full((len(T), k.num_dofs), np.nan)
+    for f, Tf in enumerate(T):
+        if np.all(np.isfinite(Tf)):
+            q = np.asarray(k.inverse(Tf, q)[0], float)
+            out[f] = q
+    return {n: out[:, d] for d, n in enumerate(k.dof_names)}
+
+
 def _masks(in_view: np.ndarray) -> dict:
     return {"in_view": in_view, "out_of_view": ~in_view, "all": np.ones_like(in_view)}
 

@@ -1025,9 +1025,11 @@ def register(sub) -> None:
     scen_help = "; ".join(f"{k}: {v}" for k, v in SCENARIOS.items())
     p = sub.add_parser(
         "synth", help="write a synthetic sequence with ground truth",
-        description="Writes a synthetic sequence in the shared format (linkseq/1) with ground truth: a snake arm "
-                    "(or --arm) in smooth joint motion under a multirotor, seen by a camera on the rig's ring, "
-                    "rendered over a distant photo environment. Deterministic for a seed.")
+        description="Writes a synthetic sequence in the shared format (linkseq/1) with ground truth: a URDF arm "
+                    "(a universal-joint snake or the iiwa; arm/robot.urdf, gt_joints.csv, and arm/arm.json, the same "
+                    "arm in the cone model), or an arm.json given with --arm, in smooth joint motion under a "
+                    "multirotor, seen by a camera on the rig's ring, rendered over a distant photo environment. "
+                    "Deterministic for a seed.")
     p.add_argument("out_dir", metavar="OUT_DIR", help="output folder (an earlier synth output there is replaced)")
     p.add_argument("--frames", type=int, default=200, help="number of frames (default: %(default)s)")
     p.add_argument("--fps", type=float, default=30.0,

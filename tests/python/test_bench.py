@@ -113,6 +113,9 @@ def test_bench_accuracy_tracks_the_same_images_with_either_arm_model(tmp_path, c
     assert both["rows"][0]["success"] == urdf["rows"][0]["success"]
     assert both["rows"][0]["cone_success"] == cone["rows"][0]["success"]
     assert urdf["rows"][0]["joint_median_deg"] is not None and both["mean_cone_success"] == cone["mean_success"]
+    assert cone["rows"][0]["joint_median_deg"] is None  # the cone model writes no joints
+    assert both["rows"][0]["cone_joint_median_deg"] >= 0  # its poses turned into joints
+    assert "cone deg" in out and "mean median joint error" in out
     with pytest.raises(ValueError, match="unknown arm model"):
         bench.bench_accuracy(1, 3, 7, cache=cache, arm_model="ball")
 

@@ -331,3 +331,20 @@ def test_cli_eval_prints_the_joint_errors(tmp_path):
     (tmp_path / "bad.csv").write_text("time,a\n0,1\n")
     with pytest.raises(ValueError, match="bad.csv: line 1"):
         E.read_joints_csv(str(tmp_path / "bad.csv"))
+
+
+def test_joints_from_link_poses_recover_the_true_joints(tmp_path):
+    seq = linktrack.Sequence.open(write_urdf_sequence(str(tmp_path / "seq")))
+    names, frames, q = E.read_joints_csv(seq.ground_truth_joints)
+    poses = {n: v.copy() for n, v in seq.ground_truth.items()}
+    poses["link2"][4] = np.nan
+    est = E.joints_from_link_poses(seq.arm, poses)
+    assert list(est) == names
+    for d, n in enumerate(names):
+        ok = np.arange(FRAMES) != 4
+        np.testing.assert_allclose(est[n][ok], q[ok, d], atol=1e-5, err_msg=n)
+        assert np.isnan(est[n][4])
+    j = E.joint_errors(seq, est, np.arange(FRAMES))
+    assert j["median_deg"] < 1e-3 and j["missing"] == len(names)
+    with pytest.raises(ValueError, match="no joints"):
+        E.joints_from_link_poses(linktrack.Arm.from_json(os.path.join(seq.dir, "arm", "arm.json")), poses)
