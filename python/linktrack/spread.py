@@ -63,7 +63,7 @@ def perturbed_copy(seq_dir: str, factor: float, out_dir: str) -> str:
     with open(os.path.join(out_dir, "arm", "arm.json"), "w") as f:
         json.dump(arm_meta, f, indent=1)
     meta["arm"] = "arm/arm.json"
-    for key in ("image_dir", "camera_poses", "initial_link_poses", "ground_truth"):
+    for key in ("image_dir", "camera_poses", "initial_link_poses", "ground_truth", "ground_truth_joints"):
         if key in meta:
             meta[key] = os.path.join(seq_dir, meta[key])
     with open(os.path.join(out_dir, "sequence.json"), "w") as f:

@@ -15,8 +15,12 @@ joint positions go to ``gt_joints.csv``. ``arm/arm.json`` beside it is the
 same arm in the cone model (the same link frames), so the same images can be
 tracked either way: ``sequence.json`` names the arm of ``arm_model``
 ("urdf" or "cone"), and ``urdf.sequence.json`` / ``cone.sequence.json``
-name each (:func:`arm_model_sequence`). An arm given as ``arm=DIR``
-(arm.json) moves as before, in the cone model's angles.
+name each (:func:`arm_model_sequence`). ``arm=`` takes a URDF arm too (a
+.urdf, or a folder holding robot.urdf: moved in joint space as ``arm_type``
+says, its base as given, drawn with the arm.json beside it or with its own
+visuals); an arm.json alone moves as before, in the cone model's angles,
+and so does the generated snake with ``cone_motion`` (no URDF: the
+sequences of synth before URDF arms, byte for byte).
 
 The scene, in the world frame (z up, origin at the body's underside centre):
 
@@ -111,6 +115,7 @@ class Options:
     tube_diameter: float | None = None  # snake tube diameter, m (default armgen's 0.03; flanges 1.4 times it)
     arm_model: str = "urdf"          # the arm sequence.json names: "urdf" (robot.urdf) or "cone" (arm.json)
     iiwa_template: str | None = None  # the iiwa's robot.urdf with its meshes (default: ../shared's sample-iiwa)
+    cone_motion: bool = False        # the generated snake as before URDF arms: arm.json only, cone-model angles
     scenario: tuple = ("basic",)
     background: str | None = None    # a photo for the environment's walls
     static_background: bool = False  # the photo fixed behind the image instead of the environment
@@ -563,8 +568,20 @@ def _write_image(path: str, img: np.ndarray, jpeg: bool, quality: int) -> None:
 # --------------------------------------------------------------------------
 # The arm
 
-def _copy_arm(src: str, dst_dir: str) -> str:
-    """Copies arm.json and its meshes into dst_dir (meshes under dst_dir/meshes/); returns the new arm.json."""
+def given_urdf(arm: str | None) -> str | None:
+    """The URDF of an ``arm=`` option: the .urdf it names, or robot.urdf in the folder it names; None
+    for an arm.json (or its folder without robot.urdf)."""
+    if arm is None:
+        return None
+    arm = os.fspath(arm)
+    if arm.lower().endswith(".urdf"):
+        return arm
+    cand = os.path.join(arm, "robot.urdf")
+    return cand if os.path.isdir(arm) and os.path.isfile(cand) else None
+
+
+def _copy_arm(src: str, dst_dir: str, mesh_dir: str = "meshes") -> str:
+    """Copies arm.json and its meshes into dst_dir (meshes under dst_dir/mesh_dir/); returns the new arm.json."""
     src = os.fspath(src)
     if os.path.isdir(src):
         src = os.path.join(src, "arm.json")
@@ -574,7 +591,7 @@ def _copy_arm(src: str, dst_dir: str) -> str:
     with open(src) as fh:
         arm = json.load(fh)
     base = os.path.dirname(os.path.abspath(src))
-    os.makedirs(os.path.join(dst_dir, "meshes"), exist_ok=True)
+    os.makedirs(os.path.join(dst_dir, mesh_dir), exist_ok=True)
     copied = {}
     for link in arm["links"]:
         p = link["mesh"] if os.path.isabs(link["mesh"]) else os.path.join(base, link["mesh"])
@@ -582,10 +599,10 @@ def _copy_arm(src: str, dst_dir: str) -> str:
             name = os.path.basename(p)
             stem, ext = os.path.splitext(name)
             k = 1
-            while f"meshes/{name}" in copied.values():
+            while f"{mesh_dir}/{name}" in copied.values():
                 name, k = f"{stem}_{k}{ext}", k + 1
-            shutil.copyfile(p, os.path.join(dst_dir, "meshes", name))
-            copied[p] = f"meshes/{name}"
+            shutil.copyfile(p, os.path.join(dst_dir, mesh_dir, name))
+            copied[p] = f"{mesh_dir}/{name}"
         link["mesh"] = copied[p]
     out = os.path.join(dst_dir, "arm.json")
     with open(out, "w") as fh:
@@ -603,9 +620,9 @@ ARM_FILES = {"urdf": "arm/robot.urdf", "cone": "arm/arm.json"}
 def _joint_motion(arm, opts: Options, speed: float) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions (frames, dofs) of a generated URDF arm and its rest posture (dofs,).
 
-    The snake's universal joints swing about zero by 0.45 of their limit
-    (RMS per axis), the mount by about 6 deg of bend. Any other arm (the
-    iiwa) moves about a random posture: a joint that turns its link about
+    The snake's universal joints swing about zero by 0.45 of the generated
+    snake's axis limit (RMS per axis, squashed into the arm's own limits),
+    the mount by about 6 deg of bend. Any other arm (the iiwa) moves about a random posture: a joint that turns its link about
     the link's own axis by 0.4 rad RMS about a centre within +-0.5 rad, one
     that bends the arm by 0.22 rad about a centre within +-0.2 rad.
     """
@@ -660,6 +677,8 @@ def _options(options: dict) -> Options:
             raise ValueError(f"synth: dist must be five finite numbers k1,k2,p1,p2,k3, got {o.dist}")
     if o.fx is not None and not o.fx > 0:
         raise ValueError(f"synth: fx must be positive, got {o.fx}")
+    if o.cone_motion and o.arm_type != "snake":
+        raise ValueError("synth: cone_motion moves the generated snake only (arm_type 'snake')")
     if o.links < 1:
         raise ValueError(f"synth: links must be at least 1, got {o.links}")
     if o.arm_type not in ARM_TYPES:
@@ -668,12 +687,12 @@ def _options(options: dict) -> Options:
         raise ValueError(f"synth: unknown arm_model '{o.arm_model}' (expected one of {', '.join(ARM_MODELS)})")
     if o.tube_diameter is not None and not 0 < o.tube_diameter < 0.1:
         raise ValueError(f"synth: tube_diameter must lie in (0, 0.1) m, got {o.tube_diameter}")
-    if o.arm is not None and o.arm_model != "cone":
+    if (o.arm is not None and given_urdf(o.arm) is None) or o.cone_motion:
         o.arm_model = "cone"  # an arm.json arm has no URDF
     if o.noise < 0 or o.blur < 0:
         raise ValueError("synth: noise and blur must not be negative")
     if o.arm is not None:
-        path = os.path.join(o.arm, "arm.json") if os.path.isdir(o.arm) else o.arm
+        path = given_urdf(o.arm) or (os.path.join(o.arm, "arm.json") if os.path.isdir(o.arm) else o.arm)
         if not os.path.isfile(path):
             raise FileNotFoundError(f"{path}: arm file not found")
     if o.background is not None and not os.path.isfile(o.background):
@@ -728,17 +747,27 @@ def generate(out_dir: str, **options) -> dict:
         # made in a scratch folder first: --arm may name the arm of the very sequence being replaced.
         staged = os.path.join(tmp, "arm")
         base_yaw = _rng(opts.seed, "arm").uniform(0, 2 * np.pi)
-        if opts.arm:
+        urdf_given = given_urdf(opts.arm)
+        if urdf_given:
+            # A URDF arm as it is (its base too); its cone model copied beside it, or derived.
+            armgen.copy_urdf_arm(urdf_given, staged)
+            cone_json = os.path.join(os.path.dirname(os.path.abspath(urdf_given)), "arm.json")
+            if os.path.isfile(cone_json):
+                _copy_arm(cone_json, staged, mesh_dir="cone_meshes")
+            else:
+                armgen.write_cone_arm(os.path.join(staged, "robot.urdf"), staged)
+        elif opts.arm:
             _copy_arm(opts.arm, staged)
         elif opts.arm_type == "snake":
-            tube = 0.03 if opts.tube_diameter is None else float(opts.tube_diameter)
-            armgen.make_snake_arm(staged, n_links=opts.links, name=f"snake{opts.links}", tube_diameter=tube,
-                                  flange_diameter=1.4 * tube, max_bend_deg=SNAKE_BEND_DEG,
-                                  parts_dir=os.path.join(tmp, "parts"))
+            sizes = {} if opts.tube_diameter is None else {"tube_diameter": float(opts.tube_diameter),
+                                                           "flange_diameter": 1.4 * float(opts.tube_diameter)}
+            armgen.make_snake_arm(staged, n_links=opts.links, name=f"snake{opts.links}", max_bend_deg=SNAKE_BEND_DEG,
+                                  parts_dir=os.path.join(tmp, "parts"), **sizes)
+        if opts.arm_type == "snake" and not opts.arm and not opts.cone_motion:
             armgen.write_snake_urdf(os.path.join(staged, "arm.json"), os.path.join(staged, "robot.urdf"),
                                     joint_limit_rad=SNAKE_AXIS_LIMIT, mount_limit_rad=SNAKE_AXIS_LIMIT / 2,
                                     base_yaw=base_yaw)
-        else:
+        if opts.arm_type == "iiwa" and not opts.arm:
             armgen.copy_urdf_arm(opts.iiwa_template or find_iiwa_template(), staged, base_yaw=base_yaw)
             armgen.write_cone_arm(os.path.join(staged, "robot.urdf"), staged)
         os.makedirs(out_dir, exist_ok=True)
@@ -747,7 +776,8 @@ def generate(out_dir: str, **options) -> dict:
         if os.path.isdir(arm_dir):
             shutil.rmtree(arm_dir)
         shutil.copytree(staged, arm_dir)
-        urdf_path = None if opts.arm else os.path.join(arm_dir, "robot.urdf")
+        urdf_path = (None if (opts.arm and not urdf_given) or (opts.cone_motion and not opts.arm)
+                     else os.path.join(arm_dir, "robot.urdf"))
         arm = _core.Arm.from_urdf(urdf_path) if urdf_path else _core.Arm.from_json(os.path.join(arm_dir, "arm.json"))
         chain = kin.Chain.from_arm(arm)
         n = chain.n
@@ -783,6 +813,9 @@ def generate(out_dir: str, **options) -> dict:
         # Meshes to draw: [(mesh, albedo, T_world (F, 4, 4) or (4, 4), link index or -1)].
         draw = []
         parts_dir = os.path.join(tmp, "parts")
+        # A given URDF arm is drawn with the meshes of its arm.json (the same link frames).
+        drawn = ({l.name: l.mesh for l in _core.Arm.from_json(os.path.join(arm_dir, "arm.json")).links}
+                 if urdf_given else {})
         for i, link in enumerate(arm.links):
             body_p, housing_p = (os.path.join(parts_dir, f"{link.name}.{p}.stl") for p in ("body", "housing"))
             if not opts.arm and os.path.isfile(body_p):
@@ -790,7 +823,7 @@ def generate(out_dir: str, **options) -> dict:
                 if os.path.isfile(housing_p):
                     draw.append((_core.Mesh.load(housing_p), HOUSING_ORANGE, T_world_link[:, i], i))
             else:
-                draw.append((link.mesh, _link_albedo(opts, i, n), T_world_link[:, i], i))
+                draw.append((drawn.get(link.name, link.mesh), _link_albedo(opts, i, n), T_world_link[:, i], i))
         extras_dir = os.path.join(out_dir, "extras")
         os.makedirs(extras_dir, exist_ok=True)
         objects = [("body", _body_mesh(), BODY_DARK, np.eye(4))]
@@ -1006,7 +1039,7 @@ def _version() -> str:
 
 def run_cli(args: argparse.Namespace) -> int:
     opts = {k: getattr(args, k) for k in ("frames", "fps", "width", "height", "fx", "dist", "seed", "arm", "links", "arm_type",
-                                          "tube_diameter", "arm_model", "iiwa_template",
+                                          "tube_diameter", "arm_model", "iiwa_template", "cone_motion",
                                           "scenario", "background", "static_background", "noise", "blur",
                                           "jpeg", "jpeg_quality", "ring_radius", "ring_height", "supersample",
                                           "device")}
@@ -1044,7 +1077,10 @@ def register(sub) -> None:
                         "the 'wide' scenario: -0.25,0.06,0,0,0)")
     p.add_argument("--seed", type=int, default=0,
                    help="random seed: same seed and options, same bytes (default: %(default)s)")
-    p.add_argument("--arm", metavar="DIR", help="use this arm.json (or its folder) instead of generating a snake arm")
+    p.add_argument("--arm", metavar="PATH",
+                   help="use this arm instead of generating one: a robot.urdf (or a folder holding one, e.g. an earlier "
+                        "synth output's arm/; moved in joint space as --arm-type says) or an arm.json (or its "
+                        "folder; moved in the cone model's angles)")
     p.add_argument("--links", type=int, default=8, help="links of the generated snake arm (default: %(default)s)")
     p.add_argument("--arm-type", choices=ARM_TYPES, default="snake",
                    help="the generated arm: snake (universal joints) or iiwa (a KUKA iiwa 7 from its CAD at 0.3 "
@@ -1055,6 +1091,9 @@ def register(sub) -> None:
                    help="the arm file sequence.json names: urdf (arm/robot.urdf, joints in gt_joints.csv) or cone "
                         "(arm/arm.json, the cone-model approximation of the same arm); urdf.sequence.json and "
                         "cone.sequence.json name either (default: %(default)s)")
+    p.add_argument("--cone-motion", action="store_true",
+                   help="the generated snake as before URDF arms: arm.json only, moved in the cone model's angles "
+                        "(ball joints within their bend cone, with roll)")
     p.add_argument("--iiwa-template", metavar="URDF",
                    help="the iiwa's robot.urdf with its meshes (default: shared/data/sample-iiwa/arm/robot.urdf)")
     p.add_argument("--scenario", default="basic",

@@ -191,7 +191,7 @@ def test_perturbed_copy_moves_the_geometry_by_rounding_only(sample_dir, tmp_path
 def test_bench_spread_on_a_short_sequence(tmp_path, capsys):
     from linktrack import synth
     seq = str(tmp_path / "seq")
-    synth.generate(seq, frames=4, width=320, height=240, seed=2, progress=False)
+    synth.generate(seq, frames=4, width=320, height=240, seed=2, progress=False, arm_model="cone")
     rc, out, err = run(["spread", "--sequence", seq, "--runs", "2", "--baseline", "defaults"], capsys)
     assert rc == 0, err
     assert "   1.0" in out and "   1.1" in out

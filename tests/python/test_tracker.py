@@ -54,7 +54,7 @@ def _generate_with_twin(out_dir: str, **options) -> tuple[str, str]:
     links draw nothing), so its joint motion, rig trajectory and environment -- which depend on
     the joints' points and the seed, not on the meshes -- are the same.
     """
-    synth.generate(out_dir, progress=False, **options)
+    synth.generate(out_dir, progress=False, cone_motion=True, **options)
     ghost_arm = out_dir + "-ghost-arm"
     shutil.copytree(os.path.join(out_dir, "arm"), ghost_arm)
     with open(os.path.join(ghost_arm, "arm.json")) as fh:
@@ -81,7 +81,7 @@ def loop_seq(tmp_path_factory) -> str:
     about 10 px wide and the tracker does not beat the constant baseline on the base links of a
     30-frame sequence (seed 3: links 2-3 at 14.4 and 17.1 mm median against 10.5 and 9.8 mm)."""
     out = str(tmp_path_factory.mktemp("loop") / "basic")
-    synth.generate(out, frames=30, width=640, height=480, seed=1, progress=False)
+    synth.generate(out, frames=30, width=640, height=480, seed=1, progress=False, cone_motion=True)
     return out
 
 
@@ -95,7 +95,7 @@ def loop_run(loop_seq, tmp_path_factory):
 def small_seq(tmp_path_factory) -> str:
     """320 x 240, 8 frames of 'basic': API, bad frames and the command line."""
     out = str(tmp_path_factory.mktemp("small") / "basic")
-    synth.generate(out, frames=8, width=320, height=240, seed=2, progress=False)
+    synth.generate(out, frames=8, width=320, height=240, seed=2, progress=False, cone_motion=True)
     return out
 
 
