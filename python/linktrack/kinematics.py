@@ -250,6 +250,6 @@ def joint_trajectory(lower, upper, frames: int, fps: float, seed: int = 0, *, rm
     s = _sum_of_sines(rng, t, n, freq_hz[0] * speed, freq_hz[1] * speed) * rms[None]  # (frames, n)
     # Room on each side of the centre; a joint with none (lower == upper) stays put.
     room = np.where(s >= 0, upper - c, c - lower) * limit_margin
-    room = np.where(np.isfinite(room), room, np.inf)
-    squashed = np.where(np.isfinite(room), room * np.tanh(s / np.where(room > 0, room, 1.0)), s)
+    r = np.where(np.isfinite(room) & (room > 0), room, 1.0)
+    squashed = np.where(np.isfinite(room), r * np.tanh(s / r), s)
     return c[None] + np.where(room > 0, squashed, 0.0)

@@ -255,10 +255,24 @@ def test_arm_model_switch_names_the_cone_arm(tmp_path):
         synth.arm_model_sequence(out, "ball")
     # An arm.json given with arm= has no URDF: the sequence stays in the cone model.
     other = str(tmp_path / "other")
-    synth.generate(other, arm=os.path.join(out, "arm"), **TINY)
+    synth.generate(other, arm=os.path.join(out, "arm", "arm.json"), **TINY)
     assert "ground_truth_joints" not in json.load(open(os.path.join(other, "sequence.json")))
     with pytest.raises(FileNotFoundError, match="no urdf arm model"):
         synth.arm_model_sequence(other, "urdf")
+    # The arm folder of a URDF sequence: the same arm, the same joint motion for the same seed.
+    again = str(tmp_path / "again")
+    synth.generate(again, arm=os.path.join(out, "arm"), **TINY)
+    a, b = linktrack.Sequence.open(urdf), linktrack.Sequence.open(again)
+    assert b.arm.kinematics is not None
+    for name in a.arm.link_names:
+        np.testing.assert_array_equal(a.ground_truth[name], b.ground_truth[name])
+    # Drawn in one colour (the generated snake's housings are orange): a few pixels differ, no more.
+    assert np.mean(np.any(a.image(1) != b.image(1), axis=-1)) < 0.02
+    # The old generator on request: no URDF, the cone model's angles.
+    old = str(tmp_path / "old")
+    synth.generate(old, links=3, cone_motion=True, **TINY)
+    assert not os.path.exists(os.path.join(old, "arm", "robot.urdf"))
+    assert json.load(open(os.path.join(old, "sequence.json")))["arm"] == "arm/arm.json"
 
 
 @needs_renderer
