@@ -21,7 +21,7 @@ TOPICS = dict(image="/camera/image_raw", info="/camera/camera_info")
 @pytest.fixture(scope="module")
 def seq(tmp_path_factory) -> str:
     out = str(tmp_path_factory.mktemp("rosbag") / "seq")
-    synth.generate(out, frames=6, width=200, height=150, seed=5, progress=False)
+    synth.generate(out, frames=6, width=200, height=150, seed=5, progress=False, cone_motion=True)
     return out
 
 
