@@ -17,7 +17,7 @@ step() { printf '\n== %s\n' "$*"; }
 
 APT_PACKAGES=(build-essential cmake ninja-build pkg-config
   libvulkan-dev libvulkan1 mesa-vulkan-drivers glslang-tools
-  libeigen3-dev libopencv-dev libnlopt-dev libnlopt-cxx-dev libtinygltf-dev nlohmann-json3-dev liburdfdom-dev
+  libeigen3-dev libopencv-dev libnlopt-dev libnlopt-cxx-dev libtinygltf-dev nlohmann-json3-dev liburdfdom-dev libmeshoptimizer-dev
   libgtest-dev pybind11-dev python3 python3-venv python3-dev)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

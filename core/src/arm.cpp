@@ -98,6 +98,7 @@ void Arm::validate_and_index(const std::string& where) {
     if (!l.proximal.allFinite() || !l.distal.allFinite())
       throw FormatError(f + ": proximal/distal must be finite");
     if (l.length() < 1e-9) throw FormatError(f + ": proximal and distal are the same point");
+    if (!std::isfinite(l.length())) throw FormatError(f + ": proximal and distal are too far apart (length overflows)");
     if (!l.mesh) throw FormatError(f + ".mesh: no mesh");
   }
   if (base_link_ < 0 || base_link_ >= n) throw FormatError(where + ": base.link: no such link");

@@ -7,6 +7,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
+#include "input_limits.h"
 #include "json_util.h"
 #include "linktrack/error.h"
 
@@ -21,9 +22,9 @@ Camera::Camera(const Eigen::Matrix3d& K, std::vector<double> dist, int width, in
   if (std::abs(K(1, 0)) > 1e-12 || std::abs(K(2, 0)) > 1e-12 || std::abs(K(2, 1)) > 1e-12 ||
       std::abs(K(2, 2) - 1.0) > 1e-9)
     throw FormatError(where + ": K: expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]]");
-  if (width <= 0 || height <= 0)
-    throw FormatError(where + ": image size must be positive, found " + std::to_string(width) + "x" +
-                      std::to_string(height));
+  if (width <= 0 || height <= 0 || width > kMaxImageSide || height > kMaxImageSide)
+    throw FormatError(where + ": image size must be 1.." + std::to_string(kMaxImageSide) + " pixels a side, found " +
+                      std::to_string(width) + "x" + std::to_string(height));
   for (double d : dist_)
     if (!std::isfinite(d)) throw FormatError(where + ": dist has a non-finite number");
   const size_t n = dist_.size();
@@ -84,8 +85,8 @@ namespace {
 
 Camera from_json_block(const detail::Json& c, const std::string& path, const std::string& field) {
   const std::string f = field.empty() ? "" : field + ".";
-  int w = static_cast<int>(detail::get_number(detail::require(c, "width", path, field), path, f + "width"));
-  int h = static_cast<int>(detail::get_number(detail::require(c, "height", path, field), path, f + "height"));
+  const int w = detail::get_int(detail::require(c, "width", path, field), path, f + "width", 1, Camera::kMaxImageSide);
+  const int h = detail::get_int(detail::require(c, "height", path, field), path, f + "height", 1, Camera::kMaxImageSide);
   Eigen::Matrix3d K = detail::get_mat3(detail::require(c, "K", path, field), path, f + "K");
   std::vector<double> dist;
   if (c.contains("dist") && !c["dist"].is_null()) {
@@ -97,34 +98,95 @@ Camera from_json_block(const detail::Json& c, const std::string& path, const std
   return Camera(K, dist, w, h, path + ": " + (field.empty() ? "camera" : field));
 }
 
-// A matrix node: OpenCV's !!opencv-matrix, a ROS {rows, cols, data} map, or a plain list.
-std::vector<double> read_numbers(const cv::FileNode& n, const std::string& path, const std::string& key) {
+const char* node_kind(const cv::FileNode& n) {
+  if (n.isString()) return "a string";
+  if (n.isSeq()) return "a list";
+  if (n.isMap()) return "a map";
+  if (n.isNone() || n.empty()) return "nothing (null)";
+  return "a value of another type";
+}
+
+// One number; strings, nulls, lists and maps are errors (OpenCV would read
+// them as 0 or DBL_MAX).
+double scalar(const cv::FileNode& n, const std::string& path, const std::string& field) {
+  double x = 0;
+  if (n.isInt()) x = static_cast<double>(static_cast<int>(n));
+  else if (n.isReal()) x = static_cast<double>(n);
+  else throw FormatError(path + ": " + field + ": expected a number, found " + node_kind(n));
+  if (!std::isfinite(x)) throw FormatError(path + ": " + field + ": number is not finite");
+  return x;
+}
+
+int integer(const cv::FileNode& n, const std::string& path, const std::string& field, int lo, int hi) {
+  const double x = scalar(n, path, field);
+  if (x != std::floor(x))
+    throw FormatError(path + ": " + field + ": expected an integer, found " + detail::shown(x));
+  if (x < lo || x > hi)
+    throw FormatError(path + ": " + field + ": " + detail::shown(x) + " is outside [" + std::to_string(lo) +
+                      ", " + std::to_string(hi) + "]");
+  return static_cast<int>(x);
+}
+
+std::vector<double> numbers_of_list(const cv::FileNode& seq, const std::string& path, const std::string& field) {
   std::vector<double> out;
-  if (n.empty() || n.isNone()) return out;
-  if (n.isMap() && !n["data"].empty() && n["dt"].empty()) {
-    for (const auto& v : n["data"]) out.push_back(static_cast<double>(v));
-    return out;
+  int i = 0;
+  for (const auto& v : seq) out.push_back(scalar(v, path, field + "[" + std::to_string(i++) + "]"));
+  return out;
+}
+
+// A matrix node: OpenCV's !!opencv-matrix {rows, cols, dt, data}, a ROS
+// {rows, cols, data} map, or a plain list. The values are read as written
+// (not converted to `dt`, which would clip or round them) and must fit `dt`;
+// rows x cols must match the number of values.
+std::vector<double> read_numbers(const cv::FileNode& n, const std::string& path, const std::string& key) {
+  if (n.empty() || n.isNone()) return {};
+  if (n.isSeq()) return numbers_of_list(n, path, key);
+  if (!n.isMap()) throw FormatError(path + ": " + key + ": expected a matrix or a list of numbers, found " + node_kind(n));
+  const cv::FileNode data = n["data"];
+  if (data.empty()) throw FormatError(path + ": " + key + ": matrix has no 'data'");
+  if (!data.isSeq()) throw FormatError(path + ": " + key + ".data: expected a list of numbers, found " + node_kind(data));
+  std::vector<double> out = numbers_of_list(data, path, key + ".data");
+  const cv::FileNode rows = n["rows"], cols = n["cols"];
+  if (!rows.empty() || !cols.empty()) {
+    if (rows.empty() || cols.empty()) throw FormatError(path + ": " + key + ": 'rows' and 'cols' go together");
+    const int r = integer(rows, path, key + ".rows", 1, 1 << 16);
+    const int c = integer(cols, path, key + ".cols", 1, 1 << 16);
+    if (static_cast<size_t>(r) * static_cast<size_t>(c) != out.size())
+      throw FormatError(path + ": " + key + ": declared " + std::to_string(r) + "x" + std::to_string(c) +
+                        " but data holds " + std::to_string(out.size()) + " numbers");
   }
-  if (n.isSeq()) {
-    for (const auto& v : n) out.push_back(static_cast<double>(v));
-    return out;
+  const cv::FileNode dt = n["dt"];
+  if (!dt.empty()) {
+    if (!dt.isString()) throw FormatError(path + ": " + key + ".dt: expected a type letter, found " + node_kind(dt));
+    const std::string t = static_cast<std::string>(dt);
+    double lo = 0, hi = 0;
+    if (t == "u") lo = 0, hi = 255;
+    else if (t == "c") lo = -128, hi = 127;
+    else if (t == "w") lo = 0, hi = 65535;
+    else if (t == "s") lo = -32768, hi = 32767;
+    else if (t == "i") lo = -2147483648.0, hi = 2147483647.0;
+    else if (t == "f") lo = -3.4028234663852886e38, hi = 3.4028234663852886e38;
+    else if (t != "d")
+      throw FormatError(path + ": " + key + ".dt: '" + t + "' is not one of u c w s i f d (one channel)");
+    const bool integral = t != "f" && t != "d";
+    for (size_t i = 0; i < out.size() && t != "d"; ++i)
+      if ((integral && out[i] != std::floor(out[i])) || out[i] < lo || out[i] > hi)
+        throw FormatError(path + ": " + key + ".data[" + std::to_string(i) + "]: " + detail::shown(out[i]) +
+                          " does not fit dt '" + t + "'");
   }
-  cv::Mat m;
-  n >> m;
-  if (m.empty()) throw FormatError(path + ": " + key + ": not a matrix");
-  m.convertTo(m, CV_64F);
-  m = m.reshape(1, 1);
-  for (int i = 0; i < m.cols; ++i) out.push_back(m.at<double>(0, i));
   return out;
 }
 
 Camera from_filestorage(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw FileError(path + ": cannot open calibration file");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string text = detail::read_regular_file(path, "calibration file");
   // ROS writes YAML without OpenCV's "%YAML:1.0" directive, which OpenCV requires.
   const bool is_xml = text.find("<opencv_storage") != std::string::npos || text.rfind("<?xml", 0) == 0;
+  if (is_xml && text.rfind("<?xml", 0) != 0) text = "<?xml version=\"1.0\"?>\n" + text;
   if (!is_xml && text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n---\n" + text;
+  // OpenCV's parsers recurse per level and read past some malformed ends:
+  // check the text they will see first.
+  if (is_xml) detail::check_xml_structure(text, path);
+  else detail::check_yaml_structure(text, path);
   cv::FileStorage fs;
   try {
     if (!fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY))
@@ -134,11 +196,13 @@ Camera from_filestorage(const std::string& path) {
   }
   try {
     const cv::FileNode root = fs.root();
-    auto number = [&](const char* a, const char* b) {
+    if (!root.isMap()) throw FormatError(path + ": expected a map of calibration keys at the top level");
+    auto size = [&](const char* a, const char* b) {
       cv::FileNode n = root[a];
-      if (n.empty() && b) n = root[b];
+      const char* key = a;
+      if (n.empty() && b) n = root[b], key = b;
       if (n.empty()) throw FormatError(path + ": missing key '" + std::string(a) + "'");
-      return static_cast<double>(n);
+      return integer(n, path, key, 1, Camera::kMaxImageSide);
     };
     std::vector<double> k = read_numbers(root["camera_matrix"], path, "camera_matrix");
     if (k.empty()) throw FormatError(path + ": missing key 'camera_matrix'");
@@ -148,8 +212,8 @@ Camera from_filestorage(const std::string& path) {
     for (int i = 0; i < 9; ++i) K(i / 3, i % 3) = k[i];
     std::vector<double> d = read_numbers(root["distortion_coefficients"], path, "distortion_coefficients");
     if (d.empty()) d = read_numbers(root["D"], path, "D");
-    int w = static_cast<int>(number("image_width", "width"));
-    int h = static_cast<int>(number("image_height", "height"));
+    const int w = size("image_width", "width");
+    const int h = size("image_height", "height");
     return Camera(K, d, w, h, path);
   } catch (const cv::Exception& e) {
     throw FormatError(path + ": " + e.msg);

@@ -4,16 +4,15 @@
 #include <fstream>
 #include <sstream>
 
+#include "input_limits.h"
 #include "linktrack/error.h"
 
 namespace linktrack::detail {
 
 Json read_json_file(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw FileError(path + ": cannot open file");
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  const std::string text = ss.str();
+  const std::string text = read_regular_file(path, "file");
+  // nlohmann-json recurses once per level: bound the depth before it parses.
+  check_json_nesting(text, path);
   try {
     return Json::parse(text);
   } catch (const Json::parse_error& e) {
@@ -49,16 +48,32 @@ const Json& require(const Json& obj, const char* key, const std::string& file, c
   return *it;
 }
 
+std::string brief(const Json& v) {
+  constexpr size_t kMax = 60;
+  std::string s = v.dump(-1, ' ', false, Json::error_handler_t::replace);
+  if (s.size() > kMax) s = s.substr(0, kMax) + "...";
+  return s;
+}
+
 double get_number(const Json& v, const std::string& file, const std::string& field) {
-  if (!v.is_number()) throw FormatError(file + ": " + field + ": expected a number, found " + v.dump());
+  if (!v.is_number()) throw FormatError(file + ": " + field + ": expected a number, found " + brief(v));
   double x = v.get<double>();
   if (!std::isfinite(x)) throw FormatError(file + ": " + field + ": number is not finite");
   return x;
 }
 
 std::string get_string(const Json& v, const std::string& file, const std::string& field) {
-  if (!v.is_string()) throw FormatError(file + ": " + field + ": expected a string, found " + v.dump());
+  if (!v.is_string()) throw FormatError(file + ": " + field + ": expected a string, found " + brief(v));
   return v.get<std::string>();
+}
+
+int get_int(const Json& v, const std::string& file, const std::string& field, int lo, int hi) {
+  const double x = get_number(v, file, field);
+  if (x != std::floor(x)) throw FormatError(file + ": " + field + ": expected an integer, found " + brief(v));
+  if (x < lo || x > hi)
+    throw FormatError(file + ": " + field + ": " + brief(v) + " is outside [" + std::to_string(lo) + ", " +
+                      std::to_string(hi) + "]");
+  return static_cast<int>(x);
 }
 
 Eigen::Vector3d get_vec3(const Json& v, const std::string& file, const std::string& field) {

@@ -15,9 +15,14 @@ using Json = nlohmann::json;
 Json read_json_file(const std::string& path);
 void write_json_file(const std::string& path, const Json& j);
 
+// A value for an error message: compact, cut after a few dozen characters.
+std::string brief(const Json& v);
+
 // Each throws FormatError("<file>: <field>: <problem>").
 const Json& require(const Json& obj, const char* key, const std::string& file, const std::string& field);
 double get_number(const Json& v, const std::string& file, const std::string& field);
+// An integral number in [lo, hi] (640.0 passes, 640.7 does not).
+int get_int(const Json& v, const std::string& file, const std::string& field, int lo, int hi);
 std::string get_string(const Json& v, const std::string& file, const std::string& field);
 Eigen::Vector3d get_vec3(const Json& v, const std::string& file, const std::string& field);
 Eigen::Matrix4d get_mat4(const Json& v, const std::string& file, const std::string& field);

@@ -77,10 +77,8 @@ Sequence Sequence::open(const std::string& path_in) {
   s.camera_ = Camera::from_file(json_path);
   s.fps_ = detail::get_number(detail::require(j, "fps", json_path, ""), json_path, "fps");
   if (!(s.fps_ > 0)) throw FormatError(json_path + ": fps: must be positive");
-  const double frames = detail::get_number(detail::require(j, "frames", json_path, ""), json_path, "frames");
-  if (frames < 1 || frames != std::floor(frames))
-    throw FormatError(json_path + ": frames: must be a positive integer");
-  s.frames_ = static_cast<int>(frames);
+  // One image file per frame: ten million is beyond any recording.
+  s.frames_ = detail::get_int(detail::require(j, "frames", json_path, ""), json_path, "frames", 1, 10000000);
 
   s.camera_poses_ = dense_trajectory(file_of("camera_poses"), s.fps_, s.frames_);
 

@@ -1,17 +1,19 @@
 #include "linktrack/tum.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
+#include "input_limits.h"
 #include "linktrack/error.h"
 
 namespace linktrack {
 
 std::map<int, Pose> read_tum(const std::string& path, double fps) {
-  std::ifstream f(path);
-  if (!f) throw FileError(path + ": cannot open trajectory file");
+  if (!(fps > 0) || !std::isfinite(fps)) throw Error(path + ": fps must be a positive number");
+  std::istringstream f(detail::read_regular_file(path, "trajectory file"));
   std::map<int, Pose> out;
   std::string line;
   int line_no = 0;
@@ -37,8 +39,21 @@ std::map<int, Pose> read_tum(const std::string& path, double fps) {
       if (!std::isfinite(v[i]))
         throw FormatError(where + ": field " + std::to_string(i + 1) + " is not finite");
     }
-    const int frame = static_cast<int>(std::lround(v[0] * fps));
-    if (frame < 0) throw FormatError(where + ": negative timestamp");
+    const double at = v[0] * fps;
+    if (at < -0.5) throw FormatError(where + ": negative timestamp");
+    if (!(at < kMaxTumFrame))
+      throw FormatError(where + ": timestamp " + tok[0] + " is past frame " + std::to_string(kMaxTumFrame) +
+                        " at " + detail::shown(fps) + " fps");
+    const int frame = static_cast<int>(std::lround(at));
+    // The quaternion must be a rotation as written, not renormalised from
+    // anything: scaled by its largest entry first so that 1e200 cannot overflow.
+    const double qmax = std::max({std::abs(v[4]), std::abs(v[5]), std::abs(v[6]), std::abs(v[7])});
+    const double qnorm = qmax > 0 ? qmax * std::sqrt((v[4] / qmax) * (v[4] / qmax) + (v[5] / qmax) * (v[5] / qmax) +
+                                                     (v[6] / qmax) * (v[6] / qmax) + (v[7] / qmax) * (v[7] / qmax))
+                                  : 0.0;
+    if (!(std::abs(qnorm - 1.0) <= kTumQuaternionTolerance))
+      throw FormatError(where + ": quaternion (qx qy qz qw) has length " + detail::shown(qnorm) +
+                        ", expected 1 within " + detail::shown(kTumQuaternionTolerance));
     if (out.count(frame))
       throw FormatError(where + ": a second pose for frame " + std::to_string(frame) +
                         " (timestamp " + tok[0] + ")");

@@ -42,13 +42,26 @@ py::dict segment_table(const Mesh& m) {
 
 void bind_geometry(py::module_& m) {
   py::class_<Mesh, std::shared_ptr<Mesh>>(m, "Mesh", "A link's CAD model with its triangle and segment index tables.")
-      .def_static("load", [](const std::string& path, double scale, double weld_tolerance) {
+      .def_static("load", [](const std::string& path, double scale, double weld_tolerance, size_t face_budget,
+                             double max_simplification_error_m) {
         MeshLoadOptions o;
         o.scale = scale;
         o.weld_tolerance = weld_tolerance;
+        o.face_budget = face_budget;
+        o.max_simplification_error_m = max_simplification_error_m;
+        py::gil_scoped_release release;
         return std::make_shared<Mesh>(Mesh::load(path, o));
       }, py::arg("path"), py::arg("scale") = 1.0, py::arg("weld_tolerance") = 1e-6,
-         "Loads STL (binary/ASCII), glTF/GLB or OBJ; welds vertices within weld_tolerance x bbox diagonal.")
+         py::arg("face_budget") = MeshLoadOptions{}.face_budget,
+         py::arg("max_simplification_error_m") = MeshLoadOptions{}.max_simplification_error_m,
+         "Loads STL (binary/ASCII), glTF/GLB or OBJ; welds vertices within weld_tolerance x bbox diagonal; "
+         "simplifies a mesh of more than face_budget triangles (0: never) without moving its surface by more "
+         "than max_simplification_error_m metres.")
+      .def_property_readonly("source_triangles", &Mesh::source_triangles,
+                             "triangles in the file (after welding), before any simplification")
+      .def_property_readonly("simplified", &Mesh::simplified, "whether the load simplified the mesh")
+      .def_property_readonly("simplification_error_m", &Mesh::simplification_error_m,
+                             "largest surface deviation the simplification caused, metres (0 if not simplified)")
       .def_property_readonly("vertices", [](const Mesh& s) {
         py::array_t<float> a({static_cast<py::ssize_t>(s.vertices().size()), py::ssize_t(3)});
         auto v = a.mutable_unchecked<2>();

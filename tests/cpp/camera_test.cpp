@@ -104,10 +104,53 @@ TEST(CameraBadInput, Errors) {
   EXPECT_THROW_MSG(Camera::from_file(t.path("bad.json")), FormatError, "camera.K[0]: expected a row of 3 numbers");
   test::write_text(t.path("nosize.json"), R"({"K": [[600, 0, 1], [0, 600, 2], [0, 0, 1]]})");
   EXPECT_THROW_MSG(Camera::from_file(t.path("nosize.json")), FormatError, "missing key 'width'");
-  EXPECT_THROW_MSG(Camera(K600(), {}, 0, 480), FormatError, "image size must be positive");
+  EXPECT_THROW_MSG(Camera(K600(), {}, 0, 480), FormatError, "image size must be 1..32768 pixels a side, found 0x480");
   EXPECT_THROW_MSG(Camera::from_file(t.path("none.yaml")), FileError, "cannot open");
   test::write_text(t.path("nok.yaml"), "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n");
   EXPECT_THROW_MSG(Camera::from_file(t.path("nok.yaml")), FormatError, "missing key 'camera_matrix'");
+}
+
+TEST(CameraBadInput, NestingAndStructureAreCheckedBeforeOpenCV) {
+  test::TempDir t;
+  const std::string deep(100000, '[');
+  test::write_text(t.path("deep.yaml"), "%YAML:1.0\n---\ncamera_matrix: " + deep + "\n");
+  EXPECT_THROW_MSG(Camera::from_file(t.path("deep.yaml")), FormatError, "deep.yaml: line 3: YAML nested deeper than 64");
+  test::write_text(t.path("dash.yaml"), "image_width: " + std::string(65536, '-') + "\n");
+  EXPECT_THROW_MSG(Camera::from_file(t.path("dash.yaml")), FormatError, "dash.yaml: line 3: YAML nested deeper");
+  std::string xml = "<?xml version=\"1.0\"?>\n<opencv_storage>";
+  for (int i = 0; i < 100000; ++i) xml += "<a>";
+  test::write_text(t.path("deep.xml"), xml);
+  EXPECT_THROW_MSG(Camera::from_file(t.path("deep.xml")), FormatError, "deep.xml: line 2: XML nested deeper than 64");
+  test::write_text(t.path("s.xml"), "<?xml n=\"\"?><e d=");
+  EXPECT_THROW_MSG(Camera::from_file(t.path("s.xml")), FormatError, "s.xml: line 1: attribute value without quotes in <e>");
+  test::write_text(t.path("deep.json"), "{\"width\": " + deep + "}");
+  EXPECT_THROW_MSG(Camera::from_file(t.path("deep.json")), FormatError, "deep.json: line 1: JSON nested deeper than 64");
+}
+
+TEST(CameraBadInput, MatricesAndSizesAreStrict) {
+  test::TempDir t;
+  const std::string k = "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: DT\n   data: [ 500., 0., X, 0., 500., 240., 0., 0., 1. ]\n";
+  auto yaml = [&](const std::string& dt, const std::string& x, const std::string& w) {
+    std::string m = k;
+    m.replace(m.find("DT"), 2, dt);
+    m.replace(m.find("X"), 1, x);
+    return "%YAML:1.0\n---\nimage_width: " + w + "\nimage_height: 480\n" + m;
+  };
+  test::write_text(t.path("ok.yaml"), yaml("d", "320.", "640"));
+  EXPECT_EQ(Camera::from_file(t.path("ok.yaml")).cx(), 320.0);
+  test::write_text(t.path("str.yaml"), yaml("d", "\"x\"", "640"));
+  EXPECT_THROW_MSG(Camera::from_file(t.path("str.yaml")), FormatError,
+                   "str.yaml: camera_matrix.data[2]: expected a number, found a string");
+  test::write_text(t.path("u.yaml"), yaml("u", "280.7", "640"));
+  EXPECT_THROW_MSG(Camera::from_file(t.path("u.yaml")), FormatError, "u.yaml: camera_matrix.data[0]: 500 does not fit dt 'u'");
+  test::write_text(t.path("w.yaml"), yaml("d", "320.", "640.7"));
+  EXPECT_THROW_MSG(Camera::from_file(t.path("w.yaml")), FormatError, "w.yaml: image_width: expected an integer, found 640.7");
+  test::write_text(t.path("ros.yaml"), "image_width: 640\nimage_height: 480\ncamera_matrix:\n  rows: 7\n  cols: 1\n"
+                                       "  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\n");
+  EXPECT_THROW_MSG(Camera::from_file(t.path("ros.yaml")), FormatError,
+                   "ros.yaml: camera_matrix: declared 7x1 but data holds 9 numbers");
+  test::write_text(t.path("big.json"), R"({"width": 2e9, "height": 2e9, "K": [[600, 0, 1], [0, 600, 2], [0, 0, 1]]})");
+  EXPECT_THROW_MSG(Camera::from_file(t.path("big.json")), FormatError, "big.json: width: 2000000000.0 is outside [1, 32768]");
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <set>
 
 #include "linktrack/error.h"
 #include "test_util.h"
@@ -185,6 +186,91 @@ TEST(MeshBadInput, MissingOrUnreadablePath) {
   TempDir t;
   std::filesystem::create_directories(t.path("a_folder.stl"));
   EXPECT_THROW(Mesh::load(t.path("a_folder.stl")), Error);
+}
+
+// A disc of n triangles around one apex: a vertex of degree n.
+std::vector<Eigen::Vector3f> fan_corners(int n) {
+  std::vector<Eigen::Vector3f> c;
+  for (int i = 0; i < n; ++i) {
+    const float a0 = 2.f * float(M_PI) * i / n, a1 = 2.f * float(M_PI) * (i + 1) / n;
+    c.push_back(Eigen::Vector3f::Zero());
+    c.emplace_back(std::cos(a0), std::sin(a0), 0.f);
+    c.emplace_back(std::cos(a1), std::sin(a1), 0.f);
+  }
+  return c;
+}
+
+TEST(Mesh, FanOfHighDegreeKeepsEverySegmentOnce) {
+  // The apex has degree 5000, past the chain walk's scan limit.
+  Mesh m = Mesh::from_triangles(fan_corners(5000), "fan");
+  ASSERT_EQ(m.segments().size(), 10000u);
+  std::set<std::pair<int, int>> seen;
+  int border = 0;
+  for (const Segment& s : m.segments()) {
+    EXPECT_TRUE(seen.insert({std::min(s.v0, s.v1), std::max(s.v0, s.v1)}).second);
+    border += s.face_count == 1;
+  }
+  EXPECT_EQ(border, 5000);
+  // The rim comes first (border class) as one closed chain.
+  for (int i = 1; i < 5000; ++i) EXPECT_EQ(m.segments()[i].v0, m.segments()[i - 1].v1) << i;
+  EXPECT_NEAR(m.diameter(), 2.0, 1e-6);
+}
+
+TEST(Mesh, SimplificationAboveTheFaceBudget) {
+  // A finely tessellated flat square: simplifies to a few triangles with no error.
+  std::vector<Eigen::Vector3f> v;
+  std::vector<std::array<int, 3>> f;
+  const int n = 60;
+  for (int y = 0; y <= n; ++y)
+    for (int x = 0; x <= n; ++x) v.emplace_back(float(x) / n, float(y) / n, 0.f);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      const int a = y * (n + 1) + x;
+      f.push_back({a, a + 1, a + n + 2});
+      f.push_back({a, a + n + 2, a + n + 1});
+    }
+  MeshLoadOptions o;
+  Mesh full = Mesh::from_indexed(v, f, "grid", o);
+  EXPECT_FALSE(full.simplified());
+  EXPECT_EQ(full.triangles().size(), f.size());
+  o.face_budget = 100;
+  Mesh small = Mesh::from_indexed(v, f, "grid", o);
+  EXPECT_TRUE(small.simplified());
+  EXPECT_EQ(small.source_triangles(), f.size());
+  EXPECT_LE(small.triangles().size(), 100u);
+  EXPECT_LE(small.simplification_error_m(), o.max_simplification_error_m);
+  // The outline (border edges) keeps the square's four corners.
+  EXPECT_TRUE(small.bbox_min().isApprox(Eigen::Vector3f(0, 0, 0)));
+  EXPECT_TRUE(small.bbox_max().isApprox(Eigen::Vector3f(1, 1, 0)));
+  o.max_simplification_error_m = -1;
+  EXPECT_THROW_MSG(Mesh::from_indexed(v, f, "grid", o), FormatError, "grid: max_simplification_error_m");
+}
+
+TEST(MeshBadInput, GltfNodeGraphs) {
+  TempDir t;
+  const std::string head = R"({"asset":{"version":"2.0"},"meshes":[],"nodes":)";
+  test::write_text(t.path("self.gltf"), head + R"([{"children":[0]}],"scenes":[{"nodes":[0]}]})");
+  EXPECT_THROW_MSG(Mesh::load(t.path("self.gltf")), FormatError, "self.gltf: glTF node 0 is reached twice");
+  test::write_text(t.path("loop.gltf"), head + R"([{"children":[1]},{"children":[0]}]})");
+  EXPECT_THROW_MSG(Mesh::load(t.path("loop.gltf")), FormatError, "loop.gltf: glTF node 0 lies on a cycle");
+  test::write_text(t.path("scene.gltf"), head + R"([{}],"scenes":[{"nodes":[0]}],"scene":2147483647})");
+  EXPECT_THROW_MSG(Mesh::load(t.path("scene.gltf")), FormatError, "scene.gltf: glTF scene 2147483647 does not exist");
+  test::write_text(t.path("deep.gltf"), head + R"([{}],"extras":)" + std::string(100000, '[') +
+                                            std::string(100000, ']') + "}");
+  EXPECT_THROW_MSG(Mesh::load(t.path("deep.gltf")), FormatError, "deep.gltf: line 1: JSON nested deeper than 64");
+}
+
+TEST(MeshBadInput, ObjNumbersAreStrict) {
+  TempDir t;
+  const std::string head = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  test::write_text(t.path("a.obj"), head + "f 1.9 2.5 3.99\n");
+  EXPECT_THROW_MSG(Mesh::load(t.path("a.obj")), FormatError, "a.obj: line 4: face index '1.9' is not an OBJ index");
+  test::write_text(t.path("b.obj"), head + "f 1abc 2xyz 3\n");
+  EXPECT_THROW_MSG(Mesh::load(t.path("b.obj")), FormatError, "b.obj: line 4: face index '1abc'");
+  test::write_text(t.path("c.obj"), "v 0 0 0abc\n");
+  EXPECT_THROW_MSG(Mesh::load(t.path("c.obj")), FormatError, "c.obj: line 1: vertex coordinate '0abc'");
+  test::write_text(t.path("d.obj"), head + "f 1/1/1 2//2 -1\n");
+  EXPECT_EQ(Mesh::load(t.path("d.obj")).triangles().size(), 1u);
 }
 
 }  // namespace

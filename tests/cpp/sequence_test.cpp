@@ -36,7 +36,11 @@ TEST(TumBadInput, ShortLineAndNonNumeric) {
   test::write_text(t.path("dup.txt"), "0.0 1 2 3 0 0 0 1\n0.001 1 2 3 0 0 0 1\n");
   EXPECT_THROW_MSG(read_tum(t.path("dup.txt"), 30), FormatError, "a second pose for frame 0");
   test::write_text(t.path("zq.txt"), "0.0 1 2 3 0 0 0 0\n");
-  EXPECT_THROW_MSG(read_tum(t.path("zq.txt"), 30), FormatError, "quaternion is zero");
+  EXPECT_THROW_MSG(read_tum(t.path("zq.txt"), 30), FormatError, "quaternion (qx qy qz qw) has length 0,");
+  test::write_text(t.path("far.txt"), "1e300 1 2 3 0 0 0 1\n");
+  EXPECT_THROW_MSG(read_tum(t.path("far.txt"), 30), FormatError, "far.txt: line 1: timestamp 1e300 is past frame");
+  test::write_text(t.path("bigq.txt"), "0 1 2 3 1e200 1e200 1e200 1e200\n");
+  EXPECT_THROW_MSG(read_tum(t.path("bigq.txt"), 30), FormatError, "bigq.txt: line 1: quaternion (qx qy qz qw) has length 2e+200");
 }
 
 // The independent sample: arm, meshes, camera, poses, ground truth, images.

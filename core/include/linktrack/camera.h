@@ -13,6 +13,10 @@ namespace linktrack {
 
 class Camera {
  public:
+  // Largest image side accepted (pixels): beyond any camera, and small
+  // enough that width x height images fit in memory.
+  static constexpr int kMaxImageSide = 1 << 15;
+
   Camera() = default;
   // FormatError (naming `where`) on a K that is not a pinhole matrix, a
   // non-positive size or non-finite numbers.

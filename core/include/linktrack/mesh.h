@@ -34,6 +34,18 @@ struct Segment {
 struct MeshLoadOptions {
   double scale = 1.0;           // applied to coordinates after loading
   double weld_tolerance = 1e-6; // relative to the bounding-box diagonal
+  // Meshes with more triangles than this are simplified once at load
+  // (meshoptimizer), towards this many triangles; 0 never simplifies. CAD
+  // exports of 10^5-10^6 triangles per link cost render and edge time without
+  // changing the contour; the link models of the samples stay below it.
+  size_t face_budget = 200000;
+  // The simplification stops before any vertex moves further than this from
+  // the original surface (metres): 0.1 mm, a tenth of a pixel for a 600 px
+  // focal length at 0.6 m, so the contour moves well under a pixel.
+  double max_simplification_error_m = 1e-4;
+
+  // Empty when valid, else what is wrong.
+  std::string validate() const;
 };
 
 class Mesh {
@@ -64,9 +76,17 @@ class Mesh {
   Eigen::Vector3f bbox_max() const { return bbox_max_; }
   // Centre of the bounding box: the pivot of the viewpoint grid by default.
   Eigen::Vector3f centre() const { return 0.5f * (bbox_min_ + bbox_max_); }
-  // Largest distance between two vertices (metres).
+  // Largest distance between two vertices (metres), from below: within 2 %
+  // of it and usually exact (see approximate_diameter in mesh.cpp).
   double diameter() const { return diameter_; }
   const std::string& source() const { return source_; }
+
+  // Simplification at load (MeshLoadOptions::face_budget): the triangle count
+  // of the file (after welding), and the largest distance the simplification
+  // moved the surface (metres; 0 when the mesh was not simplified).
+  size_t source_triangles() const { return source_triangles_; }
+  bool simplified() const { return simplified_; }
+  double simplification_error_m() const { return simplification_error_m_; }
 
   // Writes the triangle table as a binary STL file.
   void write_stl(const std::string& path) const;
@@ -83,6 +103,9 @@ class Mesh {
   int degenerate_ = 0;
   Eigen::Vector3f bbox_min_ = Eigen::Vector3f::Zero(), bbox_max_ = Eigen::Vector3f::Zero();
   double diameter_ = 0.0;
+  size_t source_triangles_ = 0;
+  bool simplified_ = false;
+  double simplification_error_m_ = 0.0;
 };
 
 }  // namespace linktrack

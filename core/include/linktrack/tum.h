@@ -10,8 +10,16 @@
 
 namespace linktrack {
 
+// Largest frame index a timestamp may map to.
+constexpr int kMaxTumFrame = 1 << 30;
+// How far a quaternion's length may be from 1: room for files written with
+// few decimals, none for a quaternion that is not a rotation.
+constexpr double kTumQuaternionTolerance = 1e-3;
+
 // Frame index -> pose. FileError when unreadable; FormatError naming the file
-// and line for a short line, a non-numeric field or a repeated frame.
+// and line for a short line, a non-numeric or non-finite field, a timestamp
+// out of range (negative or past kMaxTumFrame), a quaternion whose length is
+// not 1 within kTumQuaternionTolerance, or a repeated frame.
 std::map<int, Pose> read_tum(const std::string& path, double fps);
 
 // Writes one line per pose, frame i at timestamp frames[i] / fps (6+ decimals).
