@@ -193,6 +193,9 @@ Camera from_filestorage(const std::string& path) {
       throw FormatError(path + ": not a readable OpenCV/ROS calibration file");
   } catch (const cv::Exception& e) {
     throw FormatError(path + ": not a readable OpenCV/ROS calibration file (" + e.msg + ")");
+  } catch (const std::exception& e) {
+    // OpenCV's parsers also fail with standard exceptions (a key of negative length).
+    throw FormatError(path + ": not a readable OpenCV/ROS calibration file (" + e.what() + ")");
   }
   try {
     const cv::FileNode root = fs.root();
@@ -215,8 +218,12 @@ Camera from_filestorage(const std::string& path) {
     const int w = size("image_width", "width");
     const int h = size("image_height", "height");
     return Camera(K, d, w, h, path);
+  } catch (const Error&) {
+    throw;
   } catch (const cv::Exception& e) {
     throw FormatError(path + ": " + e.msg);
+  } catch (const std::exception& e) {
+    throw FormatError(path + ": " + e.what());
   }
 }
 

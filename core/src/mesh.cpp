@@ -378,10 +378,15 @@ void parse_gltf(const std::string& path, std::vector<Eigen::Vector3f>& vertices,
   tinygltf::Model model;
   std::string err, warn;
   const std::string base_dir = detail::dirname(path);
-  bool ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(data.data()),
-                                                 static_cast<unsigned int>(data.size()), base_dir)
-                   : loader.LoadASCIIFromString(&model, &err, &warn, data.data(),
-                                                static_cast<unsigned int>(data.size()), base_dir);
+  bool ok = false;
+  try {
+    ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(data.data()),
+                                              static_cast<unsigned int>(data.size()), base_dir)
+                : loader.LoadASCIIFromString(&model, &err, &warn, data.data(),
+                                             static_cast<unsigned int>(data.size()), base_dir);
+  } catch (const std::exception& e) {  // e.g. nlohmann-json's, for a value of the wrong type
+    throw FormatError(path + ": glTF: " + e.what());
+  }
   if (!ok) throw FormatError(path + ": glTF: " + (err.empty() ? "cannot be read" : err));
 
   const auto in_range = [](int i, size_t n) { return i >= 0 && static_cast<size_t>(i) < n; };
@@ -515,45 +520,96 @@ void parse_gltf(const std::string& path, std::vector<Eigen::Vector3f>& vertices,
 
 // --- welding -----------------------------------------------------------------
 
+// An open-addressing hash table from keys to non-negative ints, sized once
+// for `capacity` keys: no allocation per entry, as unordered_map would make
+// for each of millions of cells and edges.
+template <class Key, class Hash>
+class FlatIndex {
+ public:
+  explicit FlatIndex(size_t capacity) {
+    size_t n = 16;
+    while (n < 2 * capacity) n <<= 1;
+    keys_.resize(n);
+    values_.assign(n, -1);
+    mask_ = n - 1;
+  }
+  // The value slot of `key`, or nullptr when absent.
+  int* find(const Key& key) {
+    for (size_t i = Hash{}(key) & mask_;; i = (i + 1) & mask_) {
+      if (values_[i] < 0) return nullptr;
+      if (keys_[i] == key) return &values_[i];
+    }
+  }
+  // The value slot of `key`, set to `value` when the key is new; true when new.
+  std::pair<int*, bool> emplace(const Key& key, int value) {
+    for (size_t i = Hash{}(key) & mask_;; i = (i + 1) & mask_) {
+      if (values_[i] < 0) {
+        keys_[i] = key;
+        values_[i] = value;
+        return {&values_[i], true};
+      }
+      if (keys_[i] == key) return {&values_[i], false};
+    }
+  }
+
+ private:
+  std::vector<Key> keys_;
+  std::vector<int> values_;
+  size_t mask_ = 0;
+};
+
+uint64_t mix(uint64_t x) {  // splitmix64's finaliser: spreads nearby keys over the table
+  x ^= x >> 30;
+  x *= 0xbf58476d1ce4e5b9ULL;
+  x ^= x >> 27;
+  x *= 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
 struct CellHash {
   size_t operator()(const std::array<int64_t, 3>& c) const {
-    return static_cast<size_t>(c[0] * 73856093LL ^ c[1] * 19349663LL ^ c[2] * 83492791LL);
+    return mix(static_cast<uint64_t>(c[0]) * 73856093ULL ^ static_cast<uint64_t>(c[1]) * 19349663ULL ^
+               static_cast<uint64_t>(c[2]) * 83492791ULL);
   }
+};
+struct EdgeHash {
+  size_t operator()(uint64_t k) const { return mix(k); }
 };
 
 // Merges vertices closer than `tol`; returns the new index of each input vertex.
-// A hash grid of cells `tol` wide, each cell a linked list of its kept
-// vertices: every vertex looks at 27 cells, so welding is linear.
+// A hash grid of cells 8 tol wide, each cell a linked list of its kept
+// vertices: a point looks in its own cell and, along each axis where it lies
+// within tol of a face, the cell across it (two cells on average). Linear.
 std::vector<int> weld(const std::vector<Eigen::Vector3f>& in, float tol,
                       std::vector<Eigen::Vector3f>& out) {
-  std::unordered_map<std::array<int64_t, 3>, int, CellHash> head;
-  head.reserve(in.size());
+  FlatIndex<std::array<int64_t, 3>, CellHash> head(in.size());
   std::vector<int> next;  // next kept vertex in the same cell, -1 at the end
   std::vector<int> remap(in.size());
-  const double cell = tol > 0 ? tol : 1e-12;
-  const auto coord = [&](float x) {
-    // Clamped so that a tiny cell and a huge coordinate cannot overflow.
-    const double q = std::floor(static_cast<double>(x) / cell);
-    return static_cast<int64_t>(std::clamp(q, -4e18, 4e18));
-  };
+  const double t = tol > 0 ? tol : 1e-12, cell = 8.0 * t;
   for (size_t i = 0; i < in.size(); ++i) {
     const Eigen::Vector3f& p = in[i];
-    const std::array<int64_t, 3> c{coord(p.x()), coord(p.y()), coord(p.z())};
+    std::array<int64_t, 3> c, side;
+    for (int k = 0; k < 3; ++k) {
+      // Clamped so that a tiny cell and a huge coordinate cannot overflow.
+      const double q = std::clamp(static_cast<double>(p[k]) / cell, -4e18, 4e18), f = std::floor(q);
+      c[k] = static_cast<int64_t>(f);
+      const double frac = q - f;
+      side[k] = frac * cell <= t ? -1 : (1 - frac) * cell <= t ? 1 : 0;  // 0: no neighbour within tol
+    }
     int found = -1;
-    for (int dx = -1; dx <= 1 && found < 0; ++dx)
-      for (int dy = -1; dy <= 1 && found < 0; ++dy)
-        for (int dz = -1; dz <= 1 && found < 0; ++dz) {
-          auto it = head.find({c[0] + dx, c[1] + dy, c[2] + dz});
-          if (it == head.end()) continue;
-          for (int j = it->second; j >= 0; j = next[j])
-            if ((out[j] - p).norm() <= tol) { found = j; break; }
-        }
+    for (int m = 0; m < 8 && found < 0; ++m) {
+      if (((m & 1) && !side[0]) || ((m & 2) && !side[1]) || ((m & 4) && !side[2])) continue;
+      const int* h = head.find({c[0] + (m & 1 ? side[0] : 0), c[1] + (m & 2 ? side[1] : 0), c[2] + (m & 4 ? side[2] : 0)});
+      if (!h) continue;
+      for (int j = *h; j >= 0; j = next[j])
+        if ((out[j] - p).norm() <= tol) { found = j; break; }
+    }
     if (found < 0) {
       found = static_cast<int>(out.size());
       out.push_back(p);
-      auto [it, inserted] = head.emplace(c, found);
-      next.push_back(inserted ? -1 : it->second);
-      it->second = found;
+      auto [h, inserted] = head.emplace(c, found);
+      next.push_back(inserted ? -1 : *h);
+      *h = found;
     }
     remap[i] = found;
   }
@@ -729,15 +785,14 @@ void Mesh::build_tables(const std::vector<std::array<int, 3>>& faces) {
 
   // Each edge's first two faces and its face count (a third face only makes
   // it non-manifold).
-  std::unordered_map<uint64_t, int> edge_index;
-  edge_index.reserve(3 * triangles_.size() / 2 + 1);
+  FlatIndex<uint64_t, EdgeHash> edge_index(3 * triangles_.size());
   std::vector<std::array<int, 3>> edge_faces;  // f0, f1, count
   for (size_t t = 0; t < triangles_.size(); ++t) {
     const auto& v = triangles_[t].v;
     for (int k = 0; k < 3; ++k) {
       int a = v[k], b = v[(k + 1) % 3];
       uint64_t key = (static_cast<uint64_t>(std::min(a, b)) << 32) | static_cast<uint32_t>(std::max(a, b));
-      auto [it, inserted] = edge_index.emplace(key, static_cast<int>(segments_.size()));
+      auto [slot, inserted] = edge_index.emplace(key, static_cast<int>(segments_.size()));
       if (inserted) {
         Segment s;
         s.v0 = a;
@@ -746,7 +801,7 @@ void Mesh::build_tables(const std::vector<std::array<int, 3>>& faces) {
         segments_.push_back(s);
         edge_faces.push_back({-1, -1, 0});
       }
-      auto& ef = edge_faces[it->second];
+      auto& ef = edge_faces[*slot];
       if (ef[2] < 2) ef[ef[2]] = static_cast<int>(t);
       ++ef[2];
     }
@@ -773,13 +828,23 @@ void Mesh::build_tables(const std::vector<std::array<int, 3>>& faces) {
 void Mesh::order_segments_into_chains() {
   const int n = static_cast<int>(segments_.size());
   const auto crease_class = [&](const Segment& s) { return s.face_count != 2 ? 2 : (s.dihedral_deg > 20.f ? 1 : 0); };
-  // Segments at each vertex, one list per class, in segment order.
-  std::vector<std::vector<int>> at_vertex[3];
-  for (auto& a : at_vertex) a.resize(vertices_.size());
+  // Segments at each vertex, one list per class, in segment order: list
+  // (cls, v) is items[cls][first[cls][v] .. first[cls][v] + size[cls][v]).
+  const int nv = static_cast<int>(vertices_.size());
+  std::vector<int> first[3], size[3], items[3];
+  for (int cls = 0; cls < 3; ++cls) first[cls].assign(nv + 1, 0), size[cls].assign(nv, 0);
   for (int e = 0; e < n; ++e) {
     const int cls = crease_class(segments_[e]);
-    at_vertex[cls][segments_[e].v0].push_back(e);
-    at_vertex[cls][segments_[e].v1].push_back(e);
+    ++first[cls][segments_[e].v0 + 1];
+    ++first[cls][segments_[e].v1 + 1];
+  }
+  for (int cls = 0; cls < 3; ++cls) {
+    for (int v = 0; v < nv; ++v) first[cls][v + 1] += first[cls][v];
+    items[cls].resize(first[cls][nv]);
+  }
+  for (int e = 0; e < n; ++e) {
+    const int cls = crease_class(segments_[e]);
+    for (int v : {segments_[e].v0, segments_[e].v1}) items[cls][first[cls][v] + size[cls][v]++] = e;
   }
   std::vector<char> done(n, 0);
   std::vector<Segment> ordered;
@@ -788,22 +853,19 @@ void Mesh::order_segments_into_chains() {
   // class. At a vertex with many segments (a fan's apex) used ones are
   // dropped from its list and only the first kScan unused ones are weighed,
   // so that a walk through it costs O(kScan), not O(degree).
-  constexpr size_t kScan = 64;
+  constexpr int kScan = 64;
   const auto next_from = [&](int v, const Eigen::Vector3f& dir, int cls) {
-    std::vector<int>& list = at_vertex[cls][v];
-    const bool large = list.size() > kScan;
+    int* list = items[cls].data() + first[cls][v];
+    int& count = size[cls][v];
+    const bool large = count > kScan;
     int best = -1;
     float best_dot = -2.f;
-    size_t weighed = 0;
-    for (size_t i = 0; i < list.size() && weighed < kScan;) {
+    int weighed = 0;
+    for (int i = 0; i < count && weighed < kScan;) {
       const int e = list[i];
       if (done[e]) {
-        if (large) {
-          list[i] = list.back();
-          list.pop_back();
-        } else {
-          ++i;
-        }
+        if (large) list[i] = list[--count];
+        else ++i;
         continue;
       }
       const Segment& s = segments_[e];
