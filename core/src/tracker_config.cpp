@@ -5,6 +5,7 @@
 #include <map>
 #include <sstream>
 
+#include "input_limits.h"
 #include "json_util.h"
 #include "linktrack/error.h"
 #include "linktrack/tracker.h"
@@ -25,7 +26,7 @@ class Fields {
       try {
         value = j.get<T>();
       } catch (const Json::exception&) {
-        throw FormatError(where + ": expected " + type_name<T>() + ", found " + j.dump());
+        throw FormatError(where + ": expected " + type_name<T>() + ", found " + detail::brief(j));
       }
     };
     order_.push_back(key);
@@ -36,7 +37,7 @@ class Fields {
     read_[key] = [&value](const Json& j, const std::string& where) {
       if (j == "proximal") value = Pivot::Proximal;
       else if (j == "centre" || j == "center") value = Pivot::MeshCentre;
-      else throw FormatError(where + ": expected \"centre\" or \"proximal\", found " + j.dump());
+      else throw FormatError(where + ": expected \"centre\" or \"proximal\", found " + detail::brief(j));
     };
     order_.push_back(key);
     return *this;
@@ -218,6 +219,7 @@ std::string TrackerConfig::to_json() const {
 
 TrackerConfig TrackerConfig::from_json(const std::string& text, const std::string& where) {
   Json j;
+  detail::check_json_nesting(text, where);  // nlohmann-json and dump() recurse per level
   try {
     j = Json::parse(text);
   } catch (const Json::exception& e) {

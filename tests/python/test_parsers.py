@@ -2,7 +2,7 @@
 
 Inputs that once crashed the interpreter run in a fresh interpreter each, so
 that a crash fails one test instead of ending pytest; they must end in
-linktrack.Error or FileNotFoundError naming the file. Inputs that were once
+linktrack.Error or FileNotFoundError naming the file (or load, when valid). Inputs that were once
 taken silently run in-process. Big and deep inputs are generated here.
 """
 from __future__ import annotations
@@ -96,6 +96,7 @@ CALL = {
     "arm": "linktrack.Arm.from_json(path)",
     "sequence": "linktrack.Sequence.open(path)",
     "tum": "linktrack.read_tum(path, 30.0)",
+    "config": "linktrack.check_tracker_config(path)",
 }
 
 CHILD = """
@@ -138,10 +139,14 @@ def crash_cases() -> list:
         ("count_2_64m1.gltf", gltf_text(gltf(accessor={"count": 2**64 - 1})), "mesh", ""),
         ("offset_huge.gltf", gltf_text(gltf(accessor={"byteOffset": 2**63})), "mesh", ""),
         ("glb_truncated.glb", glb(gltf_text(tri))[:30], "mesh", "GLB"),
+        # valid, but a recursive walk of its 20,000-node chain overflows the stack
+        ("chain.gltf", gltf_text(gltf(nodes=[{"children": [i + 1]} for i in range(19_999)] + [{"mesh": 0}])),
+         "mesh", None),
         # JSON nesting where a number or a string is expected
         ("camera_deep.json", '{"width": ' + deep_list() + ', "height": 480}', "camera", "nested deeper"),
         ("arm_deep.json", '{"format": "linkarm/1", "name": ' + deep_list() + "}", "arm", "nested deeper"),
         ("sequence.json", '{"format": ' + deep_list() + "}", "sequence", "nested deeper"),
+        ("config_deep.json", '{"engine": {"orientation_deg": ' + deep_list() + "}}", "config", "nested deeper"),
         ("camera_deep_map.json", '{"width": ' + '{"a":' * DEEP + "1" + "}" * DEEP + "}", "camera",
          "nested deeper"),
         # OpenCV YAML / ROS camera_info YAML / OpenCV XML
@@ -177,6 +182,9 @@ def test_crash_input_raises(tmp_path, name, content, api, expect):
                        capture_output=True, text=True, timeout=120)
     elapsed = time.monotonic() - t0
     assert r.returncode == 0, f"exit {r.returncode} (a signal is negative)\n{r.stdout}\n{r.stderr[-2000:]}"
+    if expect is None:  # a valid input
+        assert r.stdout.startswith("ACCEPTED"), r.stdout
+        return
     assert r.stdout.startswith("RAISED"), r.stdout + r.stderr[-2000:]
     assert name in r.stdout, f"the message does not name the file: {r.stdout}"
     assert expect in r.stdout, r.stdout
@@ -258,13 +266,6 @@ def test_gltf_shear_matrix_is_an_error(tmp_path):
     rs = [0, 2, 0, 0, -3, 0, 0, 0, 0, 0, 1, 0, 5, 6, 7, 1]
     m = linktrack.Mesh.load(write(tmp_path, "ok.gltf", gltf_text(gltf(nodes=[{"mesh": 0, "matrix": rs}]))))
     assert np.allclose(sorted(m.vertices[:, 0]), [2, 5, 5])
-
-
-def test_gltf_chain_of_nodes_is_not_recursive(tmp_path):
-    n = 20_000  # deep enough to overflow a recursive walk
-    nodes = [{"children": [i + 1]} for i in range(n - 1)] + [{"mesh": 0}]
-    m = linktrack.Mesh.load(write(tmp_path, "chain.gltf", gltf_text(gltf(nodes=nodes))))
-    assert len(m.triangles) == 1
 
 
 @pytest.mark.parametrize("line,match", [("1e300 0 0 0 0 0 0 1", "timestamp 1e300 is past frame"),
