@@ -617,11 +617,11 @@ std::vector<int> weld(const std::vector<Eigen::Vector3f>& in, float tol,
 }
 
 // The largest distance between two points, from below: the extreme points
-// along kDirections directions spread over a hemisphere, each pair refined by
-// alternating farthest-point searches until it stops growing. The result lies
-// between cos(kCoverAngle) of the true diameter (the width along the nearest
-// direction) and the diameter itself, and is exact for most shapes; it costs
-// O(n) per direction instead of the O(n^2) of all pairs.
+// along 64 directions spread over a hemisphere (every direction lies within
+// 14.4 degrees of one of them), then alternating farthest-point searches from
+// the best pair until it stops growing. The result is at least cos(14.4 deg)
+// = 0.968 of the diameter, usually exactly it, at O(n) per direction instead
+// of the O(n^2) of all pairs.
 double approximate_diameter(const std::vector<Eigen::Vector3f>& pts) {
   if (pts.size() < 2) return 0;
   constexpr int kDirections = 64;

@@ -370,7 +370,7 @@ def test_diameter_against_all_pairs(tmp_path, rng):
         m = linktrack.Mesh.load(write(tmp_path, f"d{k}.stl", binary_stl(corners)), weld_tolerance=0)
         v = m.vertices.astype(float)
         exact = np.sqrt(((v[:, None] - v[None]) ** 2).sum(-1).max())
-        assert exact * 0.98 <= m.diameter <= exact * (1 + 1e-6)
+        assert exact * 0.968 <= m.diameter <= exact * (1 + 1e-6)
 
 
 def sphere_stl(subdivisions: int) -> bytes:

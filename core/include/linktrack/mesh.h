@@ -76,8 +76,8 @@ class Mesh {
   Eigen::Vector3f bbox_max() const { return bbox_max_; }
   // Centre of the bounding box: the pivot of the viewpoint grid by default.
   Eigen::Vector3f centre() const { return 0.5f * (bbox_min_ + bbox_max_); }
-  // Largest distance between two vertices (metres), from below: within 2 %
-  // of it and usually exact (see approximate_diameter in mesh.cpp).
+  // Largest distance between two vertices (metres), from below: at least
+  // 0.968 of it and usually exact (see approximate_diameter in mesh.cpp).
   double diameter() const { return diameter_; }
   const std::string& source() const { return source_; }
 
