@@ -116,18 +116,29 @@ Sequence Sequence::open(const std::string& path_in) {
   if (j.contains("image_ext")) {
     s.image_ext_ = detail::get_string(j["image_ext"], json_path, "image_ext");
     if (!s.image_ext_.empty() && s.image_ext_[0] == '.') s.image_ext_ = s.image_ext_.substr(1);
-  } else {
-    for (const char* e : {"png", "jpg", "jpeg"})
-      if (fs::exists(fs::path(s.image_dir_) / frame_file_name(0, e))) { s.image_ext_ = e; break; }
-    if (s.image_ext_.empty())
-      throw FileError(s.image_dir_ + ": no first frame 000000.png or 000000.jpg");
   }
-  for (int i = 0; i < s.frames_; ++i)
-    if (!fs::exists(s.image_path(i)))
-      throw FileError(s.image_path(i) + ": image of frame " + std::to_string(i) + " not found (sequence has " +
-                      std::to_string(s.frames_) + " frames)");
-  s.image(0);  // checks that the first image decodes and has the camera's size
-  return s;
+  // A missing or undecodable image of some frame is a bad frame (a dropped
+  // frame of a recording), not a broken sequence: the tracker skips and
+  // reports it. The first image found fixes the extension (when not given);
+  // the first that decodes is checked against the camera's size.
+  int first = -1;
+  for (int i = 0; i < s.frames_ && first < 0; ++i) {
+    if (!s.image_ext_.empty()) {
+      if (fs::exists(s.image_path(i))) first = i;
+      continue;
+    }
+    for (const char* e : {"png", "jpg", "jpeg"})
+      if (fs::exists(fs::path(s.image_dir_) / frame_file_name(i, e))) { s.image_ext_ = e; first = i; break; }
+  }
+  if (first < 0)
+    throw FileError(s.image_dir_ + ": no frame image (expected 000000.png or .jpg up to frame " +
+                    std::to_string(s.frames_ - 1) + ")");
+  for (int i = first; i < s.frames_; ++i) {
+    if (cv::imread(s.image_path(i), cv::IMREAD_COLOR).empty()) continue;
+    s.image(i);  // throws when the image is not of the camera's size
+    return s;
+  }
+  throw FormatError(s.image_dir_ + ": no frame image can be decoded");
 }
 
 std::string Sequence::image_path(int frame) const {

@@ -103,10 +103,27 @@ TEST(Sequence, WrittenSequenceLoads) {
   EXPECT_EQ(q.image(2).at<cv::Vec3b>(0, 0)[2], 30);
 }
 
-TEST(SequenceBadInput, MissingImage) {
+TEST(SequenceBadInput, MissingImageIsThatFramesProblem) {
   TinySequence s;
   fs::remove(s.dir() + "/rgb/000001.png");
-  EXPECT_THROW_MSG(Sequence::open(s.dir()), FileError, "000001.png: image of frame 1 not found");
+  Sequence q = Sequence::open(s.dir());
+  EXPECT_EQ(q.image(2).at<cv::Vec3b>(0, 0)[2], 30);
+  EXPECT_THROW_MSG(q.image(1), FileError, "000001.png: image not found");
+}
+
+TEST(SequenceBadInput, MissingFirstImageOpensAtTheNext) {
+  TinySequence s;
+  fs::remove(s.dir() + "/rgb/000000.png");
+  Sequence q = Sequence::open(s.dir());
+  EXPECT_THROW_MSG(q.image(0), FileError, "000000.png: image not found");
+  cv::imwrite(s.dir() + "/rgb/000001.png", cv::Mat(10, 12, CV_8UC3));
+  EXPECT_THROW_MSG(Sequence::open(s.dir()), FormatError, "000001.png: image is 12x10");
+}
+
+TEST(SequenceBadInput, NoImageAtAll) {
+  TinySequence s;
+  for (int i = 0; i < 3; ++i) fs::remove(s.dir() + "/rgb/" + frame_file_name(i, "png"));
+  EXPECT_THROW_MSG(Sequence::open(s.dir()), FileError, "no frame image");
 }
 
 TEST(SequenceBadInput, WrongImageSize) {

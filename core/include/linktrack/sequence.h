@@ -1,9 +1,10 @@
 // A sequence in the shared format (`linkseq/1`): arm, camera, images, camera
 // poses T_world_camera per frame, the arm's initial link poses, optional
 // ground truth; and the tracking output (one TUM file per link plus
-// status.csv). The reader checks what it can at open (every image file
-// exists, the first image has the camera's size, every frame has a camera
-// pose) so that a bad sequence fails before any work is done.
+// status.csv). The reader checks what it can at open (the first image that
+// decodes has the camera's size, every frame has a camera pose) so that a bad
+// sequence fails before any work is done; a missing or unreadable image of
+// a frame is that frame's problem (image() throws), not the sequence's.
 #pragma once
 
 #include <map>
