@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <sstream>
@@ -338,6 +339,8 @@ std::vector<int> weld(const std::vector<Eigen::Vector3f>& in, float tol,
 }  // namespace
 
 Mesh Mesh::load(const std::string& path, const MeshLoadOptions& options) {
+  std::error_code ec;  // a folder opens as an empty file on Linux: say what it is
+  if (std::filesystem::is_directory(path, ec)) throw FileError(path + ": is a directory, not a mesh file");
   const std::string ext = extension(path);
   std::vector<Eigen::Vector3f> vertices;
   std::vector<std::array<int, 3>> faces;
