@@ -1,4 +1,6 @@
 // Sequences, TUM trajectories and tracking output for Python.
+#include <cstdio>
+
 #include <opencv2/imgproc.hpp>
 
 #include "common.h"
@@ -76,6 +78,15 @@ void bind_sequence(py::module_& m) {
     std::vector<Pose> p = poses_from_numpy(poses, "write_tum: poses");
     write_tum(path, frames, p, fps, comment);
   }, py::arg("path"), py::arg("frames"), py::arg("poses"), py::arg("fps"), py::arg("comment") = "");
+
+  // One row of a TUM file, as write_tum writes it, for writers that add a row per frame.
+  m.def("tum_row", [](int frame, py::object pose, double fps) {
+    const auto v = pose_to_tum(pose_from_numpy(pose, "tum_row: pose"));
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", frame / fps, v[0], v[1], v[2], v[3],
+                  v[4], v[5], v[6]);
+    return std::string(buf);
+  }, py::arg("frame"), py::arg("pose"), py::arg("fps"), "'timestamp tx ty tz qx qy qz qw\\n' of a (4, 4) pose");
 
   m.def("read_tracking_output", [](const std::string& dir, double fps, const std::vector<std::string>& links) {
     TrackingResult r = read_tracking_output(dir, fps, links);

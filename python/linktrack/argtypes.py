@@ -11,8 +11,22 @@ import argparse
 def int_at_least(lo: int):
     """An argparse type: an integer of at least `lo`."""
     def parse(s: str) -> int:
-        v = int(s)
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {s!r}") from None
         if v < lo:
             raise argparse.ArgumentTypeError(f"must be at least {lo}, got {v}")
         return v
     return parse
+
+
+def positive_float(s: str) -> float:
+    """An argparse type: a finite number above zero."""
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+    if not (0 < v < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {s}")
+    return v

@@ -481,7 +481,7 @@ def bench_track(sequence: str | None = None, config: str | None = None, runs: in
             for k in range(runs):
                 if base_cfg is not None and k % 2:  # B first every second round: neither gains by going first
                     run_baseline()
-                res = track_sequence(path, out_dir=tmp, config=json.dumps(cfg), frames=(0, n), quiet=True)
+                res = track_sequence(path, out_dir=tmp, config=json.dumps(cfg), frames=(0, n), quiet=True, overwrite=True)
                 timings += res["timings"]
                 elapsed.append(res["elapsed_s"])
                 if base_cfg is not None and not k % 2:

@@ -2,13 +2,23 @@
 
 Every sub-command turns a linktrack error into a one-line message on stderr
 and exit status 2 (no traceback): bad input names the file and the problem.
+A bad command-line value is one line too (exit 2), an interrupted run exits
+130 and an unexpected error 3, in one line unless LINKTRACK_TRACEBACK=1.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from . import _core
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors in one line: the command, the problem, where to look."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def _cmd_devices(args: argparse.Namespace) -> int:
@@ -22,7 +32,7 @@ def _cmd_devices(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="linktrack",
         description="Pose of every link of a multi-link arm from one moving camera and CAD models.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -43,15 +53,22 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         return int(args.func(args) or 0)
-    except FileNotFoundError as e:
-        print(f"linktrack {args.command}: {e}", file=sys.stderr)
+    except (_core.Error, _core.DeviceError, ValueError, OSError) as e:
+        print(f"linktrack {args.command}: {_one_line(e)}", file=sys.stderr)
         return 2
-    except (_core.Error, _core.DeviceError, ValueError) as e:
-        print(f"linktrack {args.command}: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"linktrack {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(f"linktrack {args.command}: {_one_line(e) or 'interrupted'}", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug, not bad input: still one line, the traceback on request
+        if os.environ.get("LINKTRACK_TRACEBACK"):
+            raise
+        print(f"linktrack {args.command}: internal error: {type(e).__name__}: {_one_line(e)} "
+              "(LINKTRACK_TRACEBACK=1 shows where)", file=sys.stderr)
+        return 3
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split())
 
 
 if __name__ == "__main__":

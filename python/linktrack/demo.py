@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     plots_dir = os.path.join(out, "plots")
     from . import evaluation, plots, tracking
     config = None if args.device is None else {"device": args.device}
-    res = tracking.track_sequence(seq_dir, track_dir, config, overlay, quiet=args.quiet)
+    res = tracking.track_sequence(seq_dir, track_dir, config, overlay, quiet=args.quiet, overwrite=True)
     n = len(res["frames"])
     import numpy as np
     ms = float(np.median([t["total_ms"] for t in res["timings"]]))
