@@ -2,6 +2,13 @@
 # Sets linktrack up on a fresh Debian/Ubuntu machine, then runs one job:
 #   tools/setup.sh demo   set up, then track the built-in demo and print the accuracy
 #   tools/setup.sh test   set up, then run every test (C++ with ctest, Python with pytest)
+#   tools/setup.sh test-sanitize
+#                         set up, then build the C++ tests and the Python module with
+#                         AddressSanitizer and UndefinedBehaviorSanitizer (build/sanitize)
+#                         and run both test suites on that build
+#   tools/setup.sh fuzz [SECONDS [FUZZER...]]
+#                         install clang, then build and run the parsers' fuzzers
+#                         (tools/fuzz.sh, SECONDS each, default 60)
 #   tools/setup.sh        set up only
 # Set-up installs what is missing and nothing else: Debian packages with
 # apt-get, a virtual environment .venv with tools/requirements.txt from PyPI,
@@ -11,7 +18,8 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
 JOB=${1:-setup}
-case "$JOB" in demo|test|setup) ;; *) echo "usage: tools/setup.sh [demo|test|setup]" >&2; exit 2 ;; esac
+case "$JOB" in demo|test|test-sanitize|fuzz|setup) ;;
+  *) echo "usage: tools/setup.sh [demo|test|test-sanitize|fuzz|setup]" >&2; exit 2 ;; esac
 
 step() { printf '\n== %s\n' "$*"; }
 
@@ -19,6 +27,8 @@ APT_PACKAGES=(build-essential cmake ninja-build pkg-config
   libvulkan-dev libvulkan1 mesa-vulkan-drivers glslang-tools
   libeigen3-dev libopencv-dev libnlopt-dev libnlopt-cxx-dev libtinygltf-dev nlohmann-json3-dev liburdfdom-dev
   libgtest-dev pybind11-dev python3 python3-venv python3-dev)
+# The fuzzers only: clang with libFuzzer and the sanitizer runtimes.
+if [ "$JOB" = fuzz ]; then APT_PACKAGES+=(clang libclang-rt-dev); fi
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${db:Status-Status}' "$p" 2>/dev/null | grep -qx installed || missing+=("$p")
@@ -30,6 +40,11 @@ if ((${#missing[@]})); then
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -q
   $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+if [ "$JOB" = fuzz ]; then
+  shift
+  LINKTRACK_FUZZ_SETUP_DONE=1 exec bash tools/fuzz.sh "$@"
 fi
 
 PY=${PYTHON:-python3}
@@ -63,5 +78,25 @@ case "$JOB" in
     ctest --test-dir build/py --output-on-failure -j "$(nproc)"
     step "Python tests (pytest)"
     exec .venv/bin/python -m pytest -q tests/python
+    ;;
+  test-sanitize)
+    # gcc's ASan + UBSan over the library, the C++ tests and the Python module;
+    # the Python tests run the module through PYTHONPATH with libasan preloaded
+    # (the interpreter itself is not instrumented). Leak checks are off for
+    # Python, which keeps its own objects to the end.
+    step "building with AddressSanitizer + UndefinedBehaviorSanitizer in build/sanitize"
+    SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+    cmake -S . -B build/sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS="$SAN" \
+      -DCMAKE_EXE_LINKER_FLAGS="$SAN" -DCMAKE_SHARED_LINKER_FLAGS="$SAN" -DLINKTRACK_BUILD_TOOLS=OFF \
+      -DLINKTRACK_INSTALL=OFF -DPython_EXECUTABLE="$ROOT/.venv/bin/python" \
+      -DLINKTRACK_SHARED_DIR="$ROOT/../shared" >/dev/null
+    cmake --build build/sanitize
+    export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+    step "C++ tests (ctest) with the sanitizers"
+    ASAN_OPTIONS=detect_leaks=1 ctest --test-dir build/sanitize --output-on-failure -j "$(nproc)"
+    step "Python tests (pytest) with the sanitizers"
+    LD_PRELOAD="$(gcc -print-file-name=libasan.so) $(gcc -print-file-name=libubsan.so)" \
+      ASAN_OPTIONS=detect_leaks=0 PYTHONPATH="$ROOT/build/sanitize/python" \
+      exec .venv/bin/python -m pytest -q -p no:cacheprovider tests/python
     ;;
 esac
