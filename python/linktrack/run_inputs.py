@@ -92,7 +92,8 @@ def frame_range(frames, total: int, where: str) -> tuple[int, int]:
 
 
 def output_folder(out_dir: str, files: list[str], overwrite: bool) -> None:
-    """Checks that the run can write `files` into `out_dir` without losing anything the user has there."""
+    """Checks that the run can write `files` into `out_dir` without losing anything the user has there;
+    makes the folder when it does not exist."""
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise _core.Error(f"{out_dir}: exists and is not a folder (the output needs a folder)")
     parent = os.path.abspath(out_dir)
@@ -103,6 +104,10 @@ def output_folder(out_dir: str, files: list[str], overwrite: bool) -> None:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise _core.Error(f"{out_dir}: cannot be written (no permission in {parent})")
     if not os.path.isdir(out_dir):
+        try:  # made now, so that a folder that cannot be made fails before the tracker is built
+            os.makedirs(out_dir)
+        except OSError as e:
+            raise _core.Error(f"{out_dir}: cannot be created ({e.strerror})") from None
         return
     present = [f for f in files if os.path.lexists(os.path.join(out_dir, f))]
     dirs = [f for f in present if os.path.isdir(os.path.join(out_dir, f))]
