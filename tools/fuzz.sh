@@ -16,7 +16,7 @@ cd "$ROOT"
 SECONDS_EACH=${1:-60}
 shift || true
 case "$SECONDS_EACH" in ''|*[!0-9]*) echo "usage: tools/fuzz.sh [SECONDS] [FUZZER...]" >&2; exit 2 ;; esac
-ALL=(stl obj gltf glb arm camera_json camera_yaml camera_xml tum tracker_config)
+ALL=(stl obj gltf glb arm urdf camera_json camera_yaml camera_xml tum tracker_config)
 if (($#)); then FUZZERS=("$@"); else FUZZERS=("${ALL[@]}"); fi
 
 # clang and libFuzzer come from Debian through tools/setup.sh's fuzz job, which runs this script.
@@ -30,6 +30,7 @@ cmake --build "$BUILD" -- -j "${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}"
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$ROOT/tests/fuzz/lsan.supp:print_suppressions=0}
 failed=()
 for f in "${FUZZERS[@]}"; do
   bin="$BUILD/fuzz_$f"

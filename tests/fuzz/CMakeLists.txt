@@ -14,16 +14,18 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
 find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(urdfdom REQUIRED)
 find_package(Vulkan REQUIRED)  # tracker.h's configuration names the device layer's types
 
 set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_library(linktrack_parsers STATIC
   ${ROOT}/core/src/mesh.cpp ${ROOT}/core/src/arm.cpp ${ROOT}/core/src/camera.cpp ${ROOT}/core/src/tum.cpp
-  ${ROOT}/core/src/pose.cpp ${ROOT}/core/src/json_util.cpp ${ROOT}/core/src/tracker_config.cpp)
+  ${ROOT}/core/src/pose.cpp ${ROOT}/core/src/json_util.cpp ${ROOT}/core/src/tracker_config.cpp
+  ${ROOT}/core/src/urdf.cpp ${ROOT}/core/src/kinematics.cpp)
 target_include_directories(linktrack_parsers PUBLIC ${ROOT}/core/include ${OpenCV_INCLUDE_DIRS} PRIVATE ${ROOT}/core/src)
 target_link_libraries(linktrack_parsers PUBLIC Eigen3::Eigen Vulkan::Vulkan ${OpenCV_LIBS} TinyGLTF::TinyGLTF
-                      nlohmann_json::nlohmann_json)
+                      nlohmann_json::nlohmann_json urdfdom::urdfdom_model)
 target_compile_options(linktrack_parsers PUBLIC -g -O1 ${SANITIZE} -fsanitize=fuzzer-no-link)
 target_link_options(linktrack_parsers PUBLIC ${SANITIZE})
 
@@ -41,7 +43,8 @@ linktrack_fuzzer(stl fuzz_mesh.cpp stl)
 linktrack_fuzzer(obj fuzz_mesh.cpp obj)
 linktrack_fuzzer(gltf fuzz_mesh.cpp gltf)
 linktrack_fuzzer(glb fuzz_mesh.cpp glb)
-linktrack_fuzzer(arm fuzz_arm.cpp "")
+linktrack_fuzzer(arm fuzz_arm.cpp json)
+linktrack_fuzzer(urdf fuzz_arm.cpp urdf)
 linktrack_fuzzer(camera_json fuzz_camera.cpp json)
 linktrack_fuzzer(camera_yaml fuzz_camera.cpp yaml)
 linktrack_fuzzer(camera_xml fuzz_camera.cpp xml)

@@ -1,6 +1,7 @@
-// Fuzzes Arm::from_json: the input is arm.json, beside a small valid mesh
-// (link.stl) that the links may name, so that the fuzzer reaches the joints
-// and links past the mesh loading.
+// Fuzzes Arm::load on arm.json (LINKTRACK_FUZZ_EXT "json") or a URDF robot
+// ("urdf"): the input sits beside a small valid mesh (link.stl) that the links
+// may name, so that the fuzzer reaches the joints and links past the mesh
+// loading.
 #include <cstring>
 #include <fstream>
 
@@ -36,9 +37,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     return true;
   }();
   (void)mesh_written;
-  const std::string path = linktrack::fuzz::write_input(data, size, "arm.json");
+  const std::string path = linktrack::fuzz::write_input(data, size, "arm." LINKTRACK_FUZZ_EXT);
   try {
-    linktrack::Arm::from_json(path);
+    linktrack::Arm::load(path);
   } catch (const linktrack::Error&) {
   }
   return 0;
