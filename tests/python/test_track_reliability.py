@@ -187,12 +187,7 @@ def test_mesh_path_that_is_a_folder(small_seq, tmp_path):
 @pytest.mark.parametrize("option", ["--config", "--calibration", "--arm"])
 def test_input_file_that_is_a_folder(small_seq, tmp_path, option):
     video = _write_video(small_seq, tmp_path, 2)
-    args = {"--arm": os.path.join(small_seq, "arm", "arm.json"), "--calibration": os.path.join(small_seq, "sequence.json"),
-            "--initial-poses": os.path.join(small_seq, "initial_link_poses.json"),
-            "--camera-poses": os.path.join(small_seq, "camera_poses.txt")}
-    args[option] = str(tmp_path)
-    flat = [x for kv in args.items() for x in kv]
-    p = run_cli("track", video, *flat, "--quiet")
+    p = run_cli("track", video, *_video_args(small_seq, **{option: str(tmp_path)}), "--quiet")
     assert_one_line_error(p, str(tmp_path), "is a directory")
 
 
