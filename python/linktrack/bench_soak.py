@@ -4,7 +4,8 @@ The sequence's frames (and their camera poses) are fed to one tracker again
 and again, in a loop, for --frames frames; the tracker is reset only at the
 start, so each wrap of the loop is a jump it must re-acquire from. Every
 --sample-every frames the process's resident memory (VmRSS of
-/proc/self/status), open file descriptors and threads are sampled. Reported:
+/proc/self/status, and RssAnon, its anonymous part), open file descriptors
+and threads are sampled. Reported:
 the per-frame latency (the tracker's total_ms and the wall time of step())
 as the medians of the first and the last --window frames, and the memory at
 the end of the first window (after warm-up) and at the end, with the growth
@@ -29,15 +30,19 @@ from .bench import find_shared_sample
 
 
 def process_sample() -> dict:
-    """Resident memory (MiB), open file descriptors and threads of this process, from /proc."""
-    rss_kb, threads = float("nan"), 0
+    """Resident memory (MiB; all, and its anonymous part, which a leak grows while mapped files come and go),
+    open file descriptors and threads of this process, from /proc."""
+    kb = {"VmRSS": float("nan"), "RssAnon": float("nan")}
+    threads = 0
     with open("/proc/self/status") as f:
         for line in f:
-            if line.startswith("VmRSS:"):
-                rss_kb = float(line.split()[1])
-            elif line.startswith("Threads:"):
+            key = line.split(":", 1)[0]
+            if key in kb:
+                kb[key] = float(line.split()[1])
+            elif key == "Threads":
                 threads = int(line.split()[1])
-    return {"rss_mib": rss_kb / 1024.0, "fds": len(os.listdir("/proc/self/fd")), "threads": threads}
+    return {"rss_mib": kb["VmRSS"] / 1024.0, "anon_mib": kb["RssAnon"] / 1024.0,
+            "fds": len(os.listdir("/proc/self/fd")), "threads": threads}
 
 
 def soak(path: str, frames: int = 20000, window: int = 500, sample_every: int = 100, config=None,
@@ -87,6 +92,7 @@ def soak(path: str, frames: int = 20000, window: int = 500, sample_every: int = 
         "total_ms": {"first": float(np.median(total_ms[first])), "last": float(np.median(total_ms[last]))},
         "wall_ms": {"first": float(np.median(wall_ms[first])), "last": float(np.median(wall_ms[last]))},
         "rss_mib": {"warm": warm["rss_mib"], "end": end["rss_mib"], "max": max(s["rss_mib"] for s in samples)},
+        "anon_mib": {"warm": warm["anon_mib"], "end": end["anon_mib"], "growth": end["anon_mib"] - warm["anon_mib"]},
         "fds": {"warm": warm["fds"], "end": end["fds"]},
         "threads": {"warm": warm["threads"], "end": end["threads"]},
         "samples": samples,
@@ -110,6 +116,8 @@ def format_soak(r: dict) -> str:
         f"({wl['growth_pct']:+.1f} %)",
         f"  resident memory after frame {w} / at the end: {m['warm']:.1f} / {m['end']:.1f} MiB "
         f"(growth {m['growth']:+.1f} MiB, {m['growth_per_1000_frames']:+.3f} MiB per 1000 frames; max {m['max']:.1f})",
+        f"  of it anonymous (heap, lavapipe's buffers): {r['anon_mib']['warm']:.1f} / {r['anon_mib']['end']:.1f} MiB "
+        f"(growth {r['anon_mib']['growth']:+.1f} MiB)",
         f"  open file descriptors {r['fds']['warm']} / {r['fds']['end']}, threads {r['threads']['warm']} / "
         f"{r['threads']['end']}",
         "  Vulkan objects: not counted by the engine (on lavapipe they are part of the resident memory)",

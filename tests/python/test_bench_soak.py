@@ -16,7 +16,7 @@ def test_soak_on_the_sample_reports_memory_and_latency(sample_dir, tmp_path, cap
     text, err = capsys.readouterr()
     assert rc == 0, err
     assert "soak: 150 frames" in text and "60 frames looped" in text
-    for field in ("first / last 50 frames", "resident memory after frame 50", "MiB per 1000 frames",
+    for field in ("first / last 50 frames", "resident memory after frame 50", "MiB per 1000 frames", "anonymous",
                   "open file descriptors", "Vulkan objects"):
         assert field in text, text
     r = json.loads(out.read_text())
@@ -35,4 +35,4 @@ def test_soak_window_must_fit(sample_dir):
 
 def test_process_sample_reads_proc():
     s = bench_soak.process_sample()
-    assert s["rss_mib"] > 1 and s["fds"] >= 3 and s["threads"] >= 1
+    assert s["rss_mib"] > 1 and 0 < s["anon_mib"] <= s["rss_mib"] and s["fds"] >= 3 and s["threads"] >= 1
