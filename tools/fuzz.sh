@@ -43,7 +43,7 @@ for f in "${FUZZERS[@]}"; do
   [ -d "tests/fuzz/crashes/$f" ] && regress+=("tests/fuzz/crashes/$f")
   log="$BUILD/fuzz_$f.log"
   # One pass over the committed inputs, then SECONDS of fuzzing from them.
-  if ! "$bin" -runs=0 "${regress[@]}" >"$log" 2>&1 ||
+  if ! "$bin" -runs=0 -artifact_prefix="$findings/" "${regress[@]}" >"$log" 2>&1 ||
      ! "$bin" -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
          -seed="${LINKTRACK_FUZZ_SEED:-0}" -artifact_prefix="$findings/" "$work" "$seeds" >>"$log" 2>&1; then
     failed+=("$f")
