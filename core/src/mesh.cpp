@@ -694,6 +694,8 @@ std::string MeshLoadOptions::validate() const {
 }
 
 Mesh Mesh::load(const std::string& path, const MeshLoadOptions& options) {
+  std::error_code ec;  // a folder opens as an empty file on Linux: say what it is
+  if (std::filesystem::is_directory(path, ec)) throw FileError(path + ": is a directory, not a mesh file");
   const std::string ext = extension(path);
   std::vector<Eigen::Vector3f> vertices;
   std::vector<std::array<int, 3>> faces;
