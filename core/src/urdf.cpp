@@ -7,15 +7,13 @@
 #include <cctype>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <mutex>
-#include <sstream>
 
 #include <console_bridge/console.h>
 #include <urdf_parser/urdf_parser.h>
 
-#include "json_util.h"
+#include "input_limits.h"
 #include "linktrack/arm.h"
 #include "linktrack/error.h"
 
@@ -191,10 +189,9 @@ std::shared_ptr<const Mesh> link_mesh(const urdf::Link& link, const std::string&
 
 Arm Arm::from_urdf(const std::string& path, const std::vector<std::string>& package_dirs) {
   if (fs::is_directory(path)) throw FileError(path + ": is a directory, not a URDF file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FileError(path + ": file not found or unreadable");
-  std::stringstream ss;
-  ss << in.rdbuf();
+  const std::string text = detail::read_regular_file(path, "URDF file");
+  // urdfdom's XML reader recurses per element: the structure is checked first.
+  detail::check_xml_structure(text, path);
   urdf::ModelInterfaceSharedPtr model;
   std::string why;
   {
@@ -202,7 +199,7 @@ Arm Arm::from_urdf(const std::string& path, const std::vector<std::string>& pack
     CaptureErrors capture;
     console_bridge::useOutputHandler(&capture);
     try {
-      model = urdf::parseURDF(ss.str());
+      model = urdf::parseURDF(text);
     } catch (const std::exception& e) {
       capture.first = e.what();
       model.reset();
