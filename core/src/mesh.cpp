@@ -855,7 +855,7 @@ void Mesh::order_segments_into_chains() {
   // class. At a vertex with many segments (a fan's apex) used ones are
   // dropped from its list and only the first kScan unused ones are weighed,
   // so that a walk through it costs O(kScan), not O(degree).
-  constexpr int kScan = 64;
+  constexpr int kScan = 256;
   const auto next_from = [&](int v, const Eigen::Vector3f& dir, int cls) {
     int* list = items[cls].data() + first[cls][v];
     int& count = size[cls][v];
