@@ -184,7 +184,7 @@ TEST(Kinematics, BadUrdfsNameTheElementAndTheProblem) {
     test::write_text(dir.path("bad.urdf"), text);
     return dir.path("bad.urdf");
   };
-  EXPECT_THROW_MSG(Arm::from_urdf(write("<robot name='x'><link name='a'>")), FormatError, "bad.urdf: not a valid URDF robot");
+  EXPECT_THROW_MSG(Arm::from_urdf(write("<robot name='x'><link name='a'>")), FormatError, "bad.urdf: line 1: element <link> does not end");
   EXPECT_THROW_MSG(Arm::from_urdf(dir.path("none.urdf")), FileError, "none.urdf");
   std::string t = three_link_urdf();
   auto with = [&](const std::string& from, const std::string& to) {

@@ -131,8 +131,10 @@ def test_bad_tum_and_sequence(tmp_path, sample_dir):
         for f in files:
             os.chmod(os.path.join(root, f), 0o644)
     os.remove(seq / "rgb" / "000007.jpg")
-    with pytest.raises(FileNotFoundError, match="000007.jpg: image of frame 7 not found"):
-        linktrack.Sequence.open(str(seq))
+    # A dropped frame is that frame's problem (the tracker reports and skips it), not the sequence's.
+    opened = linktrack.Sequence.open(str(seq))
+    with pytest.raises(FileNotFoundError, match="000007.jpg: image not found"):
+        opened.image(7)
     shutil.copy(seq / "rgb" / "000006.jpg", seq / "rgb" / "000007.jpg")
     d = json.load(open(seq / "sequence.json"))
     d["camera"]["width"] = 320
