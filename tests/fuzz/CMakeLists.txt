@@ -15,6 +15,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
 find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(urdfdom REQUIRED)
+find_package(meshoptimizer REQUIRED)
 find_package(Vulkan REQUIRED)  # tracker.h's configuration names the device layer's types
 
 set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../..)
@@ -22,10 +23,10 @@ set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-o
 add_library(linktrack_parsers STATIC
   ${ROOT}/core/src/mesh.cpp ${ROOT}/core/src/arm.cpp ${ROOT}/core/src/camera.cpp ${ROOT}/core/src/tum.cpp
   ${ROOT}/core/src/pose.cpp ${ROOT}/core/src/json_util.cpp ${ROOT}/core/src/tracker_config.cpp
-  ${ROOT}/core/src/urdf.cpp ${ROOT}/core/src/kinematics.cpp)
+  ${ROOT}/core/src/urdf.cpp ${ROOT}/core/src/kinematics.cpp ${ROOT}/core/src/input_limits.cpp)
 target_include_directories(linktrack_parsers PUBLIC ${ROOT}/core/include ${OpenCV_INCLUDE_DIRS} PRIVATE ${ROOT}/core/src)
 target_link_libraries(linktrack_parsers PUBLIC Eigen3::Eigen Vulkan::Vulkan ${OpenCV_LIBS} TinyGLTF::TinyGLTF
-                      nlohmann_json::nlohmann_json urdfdom::urdfdom_model)
+                      nlohmann_json::nlohmann_json urdfdom::urdfdom_model meshoptimizer::meshoptimizer)
 target_compile_options(linktrack_parsers PUBLIC -g -O1 ${SANITIZE} -fsanitize=fuzzer-no-link)
 target_link_options(linktrack_parsers PUBLIC ${SANITIZE})
 
