@@ -23,16 +23,16 @@ double detail::tube_width(const Link& link) {
 bool Tracker::sits_well(int l, const Pose& T_world_link, const EdgeResult& edges, const Pose& T_cam_world) const {
   const auto tmpl = engine_.make_template(l, T_cam_world * T_world_link);
   const ChamferScore sc = chamfer(tmpl, edges, false);
-  if (!(sc.count > 0 && sc.score <= config_.max_score_px && sc.inliers >= config_.min_inlier_ratio * sc.count &&
+  if (!(sc.count > 0 && sc.score <= config_.states.max_score_px && sc.inliers >= config_.states.min_inlier_ratio * sc.count &&
         sc.inliers >= config_.engine.min_inliers))
     return false;
-  if (!(config_.min_oriented_ratio > 0)) return true;
+  if (!(config_.states.min_oriented_ratio > 0)) return true;
   const Link& link = arm_.links()[l];
   const double z = (T_cam_world * T_world_link * (0.5 * (link.proximal + link.distal))).z();
   const double width_px = z > 0 ? width_m_[l] * engine_.camera().fx() / z : 0.0;
-  if (width_px < config_.oriented_min_width_px) return true;
+  if (width_px < config_.states.oriented_min_width_px) return true;
   const ChamferScore o = chamfer(tmpl, edges, true);
-  return o.inliers >= config_.min_oriented_ratio * o.count;
+  return o.inliers >= config_.states.min_oriented_ratio * o.count;
 }
 
 }  // namespace linktrack

@@ -21,7 +21,7 @@ std::vector<Pose> predict_link_poses(const Arm& arm, const std::vector<Pose>& la
   const size_t n = static_cast<size_t>(arm.num_links());
   if (last.size() != n || previous.size() != n || tracked.size() != n)
     throw FormatError("predict_link_poses: expected one pose and state per link (" + std::to_string(n) + ")");
-  if (params.model != "velocity" || !have_previous) return last;
+  if (params.model != MotionModel::Velocity || !have_previous) return last;
   std::vector<Pose> out(n);
   for (int l : arm.order()) {
     if (tracked[l]) {
@@ -41,10 +41,8 @@ Eigen::VectorXd predict_joints(const Kinematics& kin, const Eigen::VectorXd& las
   if (last.size() != nd || previous.size() != nd || static_cast<int>(tracked.size()) != kin.num_links())
     throw FormatError("predict_joints: expected " + std::to_string(nd) + " joint positions and " +
                       std::to_string(kin.num_links()) + " tracked flags");
-  if (params.model != "velocity" && params.model != "constant")
-    throw FormatError("predict_joints: motion model must be \"velocity\" or \"constant\", got \"" + params.model + "\"");
   Eigen::VectorXd q = last;
-  if (!have_previous || params.model == "constant") return q;
+  if (!have_previous || params.model == MotionModel::Constant) return q;
   for (int d = 0; d < nd; ++d) {
     const int l = kin.dof_link(d);
     if (l >= 0 && tracked[l]) q[d] += params.damping * (last[d] - previous[d]);

@@ -1,4 +1,4 @@
-// Re-acquisition (TrackerConfig::reacquire): a link whose pose is only a
+// Re-acquisition (ReacquireConfig): a link whose pose is only a
 // guess, and in turn one tracked link per frame, searched over its whole
 // joint (the cone of a spherical joint, the range of a joint group) from its
 // parent's pose; the best hypothesis, with the links below it re-aimed and
@@ -17,7 +17,7 @@ using detail::edge_directions;
 
 namespace {
 
-// Re-aiming a link below a re-acquired one (TrackerConfig::reacquire_descend):
+// Re-aiming a link below a re-acquired one (ReacquireConfig::descend):
 // a template with more than kMaxOverlap of its samples within kOverlapPx of
 // another link's lies on that link's outline.
 constexpr int kOverlapPx = 2;
@@ -40,13 +40,13 @@ Tracker::Hypotheses Tracker::joint_hypotheses(const Pose& T_cam_world, const Pos
     const int joint = arm_.parent_joint(l);
     const Eigen::Vector3d parent_axis = (T_cam_world.linear() * p.T[parent].linear()) * arm_.links()[parent].axis();
     h.T_cam_link = joint_cone_hypotheses(T_cam_world * p.T[l], arm_.links()[l], parent_axis,
-                                         std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire_max_bend_deg),
-                                         config_.reacquire_step_deg);
+                                         std::min(arm_.joints()[joint].max_bend_deg, config_.reacquire.max_bend_deg),
+                                         config_.reacquire.step_deg);
     return h;
   }
   const std::vector<int>& group = kin()->group_dofs(l);
   if (group.empty()) return h;
-  for (const Eigen::VectorXd& g : joint_group_grid(*kin(), group, p.q, config_.reacquire_step_deg, config_.reacquire_max_bend_deg)) {
+  for (const Eigen::VectorXd& g : joint_group_grid(*kin(), group, p.q, config_.reacquire.step_deg, config_.reacquire.max_bend_deg)) {
     Eigen::VectorXd q = p.q;
     for (size_t i = 0; i < group.size(); ++i) q[group[i]] = g[i];
     h.T_cam_link.push_back(T_cam_world * kin()->link_poses(T_world_root_, q)[l]);
@@ -101,7 +101,7 @@ Tracker::ConeScores Tracker::score_cones(const EdgeResult& edges, const Occlusio
     for (int h = 0; h < count; ++h) {
       const size_t k = row + h;
       out.whole[l][h] = whole_size_score({r.score[k], r.inliers[k], r.samples[k]}, static_cast<size_t>(full), outside, 1.0);
-      out.valid[l][h] = r.inliers[k] >= config_.engine.min_inliers && r.inliers[k] >= config_.min_inlier_ratio * r.samples[k];
+      out.valid[l][h] = r.inliers[k] >= config_.engine.min_inliers && r.inliers[k] >= config_.states.min_inlier_ratio * r.samples[k];
     }
   }
   return out;
@@ -179,9 +179,9 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
   bool any = false;
   for (int l = 0; l < n; ++l) {
     const int parent = arm_.parent_link(l);
-    // Candidates (see TrackerConfig::reacquire): a link whose parent is
+    // Candidates (see ReacquireConfig): a link whose parent is
     // tracked, unless it is tracked and confirmed and not in turn for a check-up.
-    const int every = config_.reacquire_check_every;
+    const int every = config_.reacquire.check_every;
     const bool checkup = every > 0 && frame_ % every == 0 && (frame_ / every) % n == l;
     if ((tracked[l] && confirmed_[l] && !checkup) || parent < 0 || !tracked[parent]) continue;
     hyps[l] = joint_hypotheses(T_cam_world, posture, l);
@@ -203,9 +203,9 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     const double guess = whole[0], outside = scored.outside[l], full = scored.full[l];
     // Confirmed only once the link is mostly in the image: until then it is searched again every frame.
     const auto confirmable = [&](const std::vector<ContourSample>& tmpl) {
-      return samples_inside(tmpl, cam.width(), cam.height()) >= config_.reacquire_confirm_in_image * tmpl.size();
+      return samples_inside(tmpl, cam.width(), cam.height()) >= config_.reacquire.confirm_in_image * tmpl.size();
     };
-    if (whole[best] > guess - config_.reacquire_margin_px) {
+    if (whole[best] > guess - config_.reacquire.margin_px) {
       // The guess is as good as any.
       confirmed_[l] = tracked[l] && confirmable(engine_.make_template(l, T_cam_world * poses[l]));
       continue;
@@ -214,7 +214,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     // chance too: it must still beat it once fitted itself.
     Posture trial = posture;
     swing(l, hyps[l], best, T_world_cam, trial);
-    if (config_.reacquire_descend) descend(edges, T_world_cam, occ, l, trial);
+    if (config_.reacquire.descend) descend(edges, T_world_cam, occ, l, trial);
     fit_chain(edges, T_world_cam, occ, trial);
     // ... and the links it moves or hangs from must not lose by it (a link
     // swung onto its neighbour's edges takes them from the neighbour): the
@@ -240,7 +240,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
         if (k == l) f.confirmable = confirmable(tmpl);
         const ChamferScore o = chamfer(tmpl, edges, true), p = chamfer(tmpl, edges, false);
         f.oriented += whole_size_score(o, tmpl.size(), outside, weight[i]);
-        f.plain += whole_size_score(p, tmpl.size(), config_.engine.inlier_px, weight[i]);
+        f.plain += whole_size_score(p, tmpl.size(), config_.inlier_px, weight[i]);
       }
       f.oriented /= full;
       f.plain /= full;
@@ -251,7 +251,7 @@ int Tracker::reacquire(const EdgeResult& edges, const Pose& T_world_cam, const O
     // at 320x240 the ring edges beside a tube's silhouette fail the
     // orientation test at its true pose too, and a sound link was swung away.
     const bool was_confirmed = tracked[l] && confirmed_[l];
-    if (at_trial.oriented > at_guess.oriented - config_.reacquire_margin_px ||
+    if (at_trial.oriented > at_guess.oriented - config_.reacquire.margin_px ||
         (was_confirmed && at_trial.plain > at_guess.plain)) {
       confirmed_[l] = tracked[l] && at_guess.confirmable;
       continue;

@@ -24,14 +24,19 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 
 EdgeParams with_directions(const TrackerConfig& c) {
   EdgeParams p = c.edges;
-  p.directions = c.oriented_grid || c.min_oriented_ratio > 0 || c.reacquire ||
-                 (c.alignment == "chain" && c.chain.edge_search);
+  p.directions = c.grid.oriented || c.states.min_oriented_ratio > 0 || c.reacquire.enabled ||
+                 (c.alignment.method == Alignment::Chain && c.alignment.chain.edge_search);
   return p;
 }
 
 // The edge directions for the grid's oriented matching, when it is on.
 const cv::Mat* directions(const EdgeResult& edges, const TrackerConfig& c) {
-  return c.oriented_grid ? edge_directions(edges) : nullptr;
+  return c.grid.oriented ? edge_directions(edges) : nullptr;
+}
+
+const TrackerConfig& validated(const TrackerConfig& c) {
+  c.validate();
+  return c;
 }
 
 }  // namespace
@@ -57,7 +62,7 @@ cv::Rect Tracker::arm_region(const Pose& T_cam_world, const std::vector<Pose>& T
     }
     if (project(T * link.proximal, a) && project(T * link.distal, b)) longest = std::max(longest, (b - a).norm());
   }
-  const double m = longest + config_.edge_roi_margin_px;
+  const double m = longest + config_.edges.roi_margin_px;
   const cv::Rect box(cv::Point(static_cast<int>(std::floor(std::max(x0 - m, -1.0))), static_cast<int>(std::floor(std::max(y0 - m, -1.0)))),
                      cv::Point(static_cast<int>(std::ceil(std::min(x1 + m, cam.width() + 1.0))),
                                static_cast<int>(std::ceil(std::min(y1 + m, cam.height() + 1.0)))));
@@ -67,7 +72,7 @@ cv::Rect Tracker::arm_region(const Pose& T_cam_world, const std::vector<Pose>& T
 
 ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges,
                               bool oriented) const {
-  return truncated_chamfer(samples, edges.distance, config_.engine.inlier_px,
+  return truncated_chamfer(samples, edges.distance, config_.inlier_px,
                            oriented && !edges.direction.empty() ? &edges.direction : nullptr,
                            orientation_cos2(config_.engine.orientation_deg));
 }
@@ -75,9 +80,9 @@ ChamferScore Tracker::chamfer(const std::vector<ContourSample>& samples, const E
 Tracker::Tracker(const Arm& arm, const Camera& camera, const TrackerConfig& config)
     : arm_(arm),
       camera_(camera),
-      config_(config),
+      config_(validated(config)),
       edges_(camera, with_directions(config)),
-      engine_(arm, edges_.pinhole(), config.engine, config.device) {
+      engine_(arm, edges_.pinhole(), config.engine_params(), config.device) {
   poses_.assign(arm.num_links(), Pose::Identity());
   previous_ = poses_;
   untracked_s_.assign(arm.num_links(), 0.0);
@@ -125,10 +130,10 @@ void Tracker::reset(const std::vector<Pose>& T_world_link, int frame, double fps
 Tracker::Posture Tracker::predict() const {
   if (!kin())
     return {predict_link_poses(arm_, poses_, previous_, last_tracked_, have_previous_,
-                               MotionParams{config_.motion_model, config_.velocity_damping}),
+                               config_.prediction),
             Eigen::VectorXd()};
   return posture_of(predict_joints(*kin(), q_, q_previous_, last_tracked_, have_previous_,
-                                   MotionParams{config_.motion_model, config_.velocity_damping}));
+                                   config_.prediction));
 }
 
 void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
@@ -148,16 +153,16 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
     if (b < 0) continue;
     const size_t row = static_cast<size_t>(l) * r.num_hypotheses;
     if (b != centre && r.inliers[row + centre] >= config_.engine.min_inliers &&
-        r.score[row + centre] <= r.score[row + b] + config_.switch_margin_px)
+        r.score[row + centre] <= r.score[row + b] + config_.grid.switch_margin_px)
       b = centre;
     const size_t k = row + b;
     const bool good = r.samples[k] > 0 &&
-                      r.inliers[k] >= config_.min_inlier_ratio * r.samples[k] && r.score[k] <= config_.max_score_px;
+                      r.inliers[k] >= config_.states.min_inlier_ratio * r.samples[k] && r.score[k] <= config_.states.max_score_px;
     if (!good) continue;
     // The share of the template inside the image (the engine counts only those).
     const auto tmpl = engine_.make_template(l, hyps[l][b]);
     const int inside = samples_inside(tmpl, engine_.camera().width(), engine_.camera().height());
-    if (tmpl.empty() || inside < config_.min_in_image * static_cast<double>(tmpl.size())) continue;
+    if (tmpl.empty() || inside < config_.states.min_in_image * static_cast<double>(tmpl.size())) continue;
     tracked[l] = true;
     best[l] = T_world_cam * hyps[l][b];
     scores[l] = r.score[k];
@@ -168,9 +173,9 @@ void Tracker::match(const EdgeResult& edges, const Pose& T_world_cam, const std:
 ChainAlignResult Tracker::fit_chain(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
                                     Posture& p) const {
   if (kin())
-    return align_joints(engine_, arm_, T_world_cam, edges.distance, T_world_root_, p.q, p.T, config_.chain, occ,
+    return align_joints(engine_, arm_, T_world_cam, edges.distance, T_world_root_, p.q, p.T, config_.chain_params(), occ,
                         config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
-  return align_chain(engine_, arm_, T_world_cam, edges.distance, p.T, config_.chain, occ,
+  return align_chain(engine_, arm_, T_world_cam, edges.distance, p.T, config_.chain_params(), occ,
                      config_.engine.occlusion_margin_m, &edges.edges, edge_directions(edges));
 }
 
@@ -191,7 +196,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   // patent). It needs only the prediction, so it is drawn while the edges are
   // found (the two overlap where either leaves a core idle).
   std::future<OcclusionImage> occ_future;
-  if (config_.occlusion)
+  if (config_.engine.occlusion)
     occ_future = std::async(std::launch::async, [&]() {
       std::vector<Pose> T_cam_pred(n);
       for (int l = 0; l < n; ++l) T_cam_pred[l] = T_cam_world * predicted[l];
@@ -199,7 +204,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     });
 
   t = Clock::now();
-  const cv::Rect roi = config_.edge_roi ? arm_region(T_cam_world, predicted) : cv::Rect();
+  const cv::Rect roi = config_.edges.roi ? arm_region(T_cam_world, predicted) : cv::Rect();
   const EdgeResult edges = edges_.process(image, roi);
   out.timings.edges_ms = ms_since(t);
 
@@ -210,7 +215,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     out.poses = predicted;
     out.q = prediction.q;
     out.states.assign(n, LinkState::Filled);
-    out.scores.assign(n, config_.engine.inlier_px);
+    out.scores.assign(n, config_.inlier_px);
     out.inliers.assign(n, 0);
     out.contours.assign(n, {});
     out.timings.total_ms = ms_since(t0);
@@ -221,17 +226,17 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   t = Clock::now();
   Posture est = prediction;
   std::vector<bool> tracked(n, false);
-  std::vector<double> scores(n, config_.engine.inlier_px);
+  std::vector<double> scores(n, config_.inlier_px);
   std::vector<int> inliers(n, 0);
   OcclusionImage occ;
-  if (config_.occlusion) occ = occ_future.get();
-  const OcclusionImage* occ_ptr = config_.occlusion ? &occ : nullptr;
+  if (config_.engine.occlusion) occ = occ_future.get();
+  const OcclusionImage* occ_ptr = config_.engine.occlusion ? &occ : nullptr;
   match(edges, T_world_cam, predicted, config_.grid, est.T, tracked, scores, inliers, out, occ_ptr);
   int n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
-  if (n_tracked < config_.min_tracked_links) {
+  if (n_tracked < config_.states.min_tracked_links) {
     // The arm is lost: search wider around the last good poses.
     out.recovered = true;
-    match(edges, T_world_cam, poses_, config_.recovery_grid, est.T, tracked, scores, inliers, out, occ_ptr);
+    match(edges, T_world_cam, poses_, config_.grid.recovery, est.T, tracked, scores, inliers, out, occ_ptr);
     n_tracked = static_cast<int>(std::count(tracked.begin(), tracked.end(), true));
   }
   out.timings.match_ms = ms_since(t);
@@ -239,9 +244,9 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   // Below the grid's step: every link through the chain, or each tracked link alone.
   t = Clock::now();
   std::vector<bool> jumped(n, false);  // re-acquired this frame (with what hangs from them)
-  if (config_.alignment == "chain") {
+  if (config_.alignment.method == Alignment::Chain) {
     Posture start = prediction;
-    const bool from_grid = config_.start_from_grid || out.recovered;
+    const bool from_grid = config_.alignment.start_from_grid || out.recovered;
     if (from_grid && kin()) {
       // The joint positions nearest the grid's poses of the tracked links.
       Pose root = T_world_root_;
@@ -256,7 +261,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     // of the time: its links' work is uneven).
     Posture still{poses_, q_};
     std::future<ChainAlignResult> fit2;
-    if (config_.motion_model == "velocity" && have_previous_ && config_.two_starts)
+    if (config_.prediction.model == MotionModel::Velocity && have_previous_ && config_.alignment.two_starts)
       fit2 = std::async(std::launch::async, [&]() { return fit_chain(edges, T_world_cam, occ_ptr, still); });
     const ChainAlignResult fit = fit_chain(edges, T_world_cam, occ_ptr, start);
     if (fit2.valid() && fit2.get().image_score < fit.image_score) start = still;
@@ -266,13 +271,13 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     };
     keep_sitting_well();
     const auto t_reacquire = Clock::now();
-    if (config_.reacquire && reacquire(edges, T_world_cam, occ_ptr, start, tracked, jumped) > 0) keep_sitting_well();
+    if (config_.reacquire.enabled && reacquire(edges, T_world_cam, occ_ptr, start, tracked, jumped) > 0) keep_sitting_well();
     out.timings.reacquire_ms = ms_since(t_reacquire);
     est = start;
-  } else if (config_.alignment == "links") {
+  } else if (config_.alignment.method == Alignment::Links) {
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
-      AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est.T[l], config_.align);
+      AlignResult a = align_link(engine_, l, edges.distance, T_cam_world * est.T[l], config_.link_params());
       est.T[l] = T_world_cam * a.T_cam_link;
     }
     if (kin()) {
@@ -294,14 +299,14 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
   // typed joints the patent's gaps are zero by construction and the limits
   // hold at every step of the joint-space fit, so there is nothing to refine.
   t = Clock::now();
-  for (int round = 0; round < config_.refine_rounds && !kin(); ++round) {
+  for (int round = 0; round < config_.refine.rounds && !kin(); ++round) {
     std::vector<RefineLinkInput> in(n);
     for (int l = 0; l < n; ++l) {
       if (!tracked[l]) continue;
       in[l].tracked = true;
       for (const auto& s : engine_.make_template(l, T_cam_world * est.T[l])) in[l].model_points.push_back(s.model);
     }
-    refine_arm(arm_, edges_.pinhole(), T_world_cam, edges.distance, in, est.T, config_.refine);
+    refine_arm(arm_, edges_.pinhole(), T_world_cam, edges.distance, in, est.T, config_.refine_params());
   }
   out.timings.refine_ms = ms_since(t);
 
@@ -339,7 +344,7 @@ TrackStep Tracker::step(const cv::Mat& image, const Pose& T_world_cam) {
     for (int jk : arm_.child_joints(l)) child_tracked |= tracked[arm_.joints()[jk].child];
     const bool bridged = (parent < 0 || tracked[parent]) && child_tracked;
     untracked_s_[l] = bridged ? 0 : untracked_s_[l] + dt;
-    out.states[l] = untracked_s_[l] > config_.lost_after_s ? LinkState::Lost : LinkState::Filled;
+    out.states[l] = untracked_s_[l] > config_.states.lost_after_s ? LinkState::Lost : LinkState::Filled;
   }
 
   previous_ = poses_;

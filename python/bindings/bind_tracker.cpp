@@ -102,7 +102,18 @@ py::dict step_to_dict(const TrackStep& s) {
 
 void bind_tracker(py::module_& m) {
   m.def("default_tracker_config", [] { return TrackerConfig{}.to_json(); },
-        "The tracker's default configuration as a JSON string (every key, documented in README).");
+        "The tracker's default configuration as a JSON string (every key; docs/configuration.md).");
+  m.def("tracker_config_keys", [] {
+    py::list out;
+    for (const ConfigKey& k : TrackerConfig::keys()) {
+      py::dict d;
+      d["key"] = k.key, d["type"] = k.type, d["default"] = k.default_json, d["unit"] = k.unit,
+      d["description"] = k.description;
+      out.append(d);
+    }
+    return out;
+  }, "Every key of the tracker's configuration, in the JSON's order: dicts of key (dotted path), type, "
+     "default (JSON text), unit and description (what docs/configuration.md is generated from).");
   m.def("check_tracker_config", [](py::object config) { return config_from_object(config).to_json(); },
         py::arg("config"), "Validates a configuration (dict, JSON text or path) and returns it complete, as JSON.");
 

@@ -164,7 +164,15 @@ def engine_scene(seq_path: str, frame: int = 0, A: int = 7, B: int = 7, delta_de
         _core.viewpoint_hypotheses(T_cam_world @ T, link_pivot(link, "centre"), A, B, delta_deg)
         for link, T in zip(seq.arm.links, T_world_link)])
     return {"sequence": seq, "camera": extractor.pinhole, "distance": edges["distance"], "hypotheses": hyps,
-            "centre": centre, "engine_params": cfg["engine"], "edge_pixels": edges["edge_pixels"]}
+            "centre": centre, "engine_params": engine_params(cfg), "edge_pixels": edges["edge_pixels"]}
+
+
+def engine_params(cfg: dict) -> dict:
+    """The template engine's keyword arguments from a tracker configuration (its engine group, less the
+    tracker's own switch, and the shared inlier distance)."""
+    params = {k: v for k, v in cfg["engine"].items() if k != "occlusion"}
+    params["inlier_px"] = cfg["inlier_px"]
+    return params
 
 
 def coarse_indices(A: int, B: int) -> list[int]:

@@ -34,7 +34,7 @@ TEST(Prediction, TrackedLinksExtrapolateTheirDampedMotion) {
   // The base turned by 10 degrees about the mount: half of it again.
   EXPECT_NEAR(rotation_angle(last[0], out[0]) / kDeg, 5.0, 1e-9);
   // Constant model, or no previous frame: the last poses.
-  p.model = "constant";
+  p.model = MotionModel::Constant;
   EXPECT_TRUE(predict_link_poses(arm, last, previous, {true, true, true}, true, p)[2].isApprox(last[2]));
   EXPECT_TRUE(predict_link_poses(arm, last, previous, {true, true, true}, false, MotionParams{})[2].isApprox(last[2]));
 }

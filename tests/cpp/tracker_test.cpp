@@ -9,6 +9,7 @@
 #include <cmath>
 #include <optional>
 #include <random>
+#include <set>
 
 #include "engine_fixtures.h"
 #include "linktrack/error.h"
@@ -27,31 +28,33 @@ TrackerConfig changed_config() {
   c.engine.min_inliers = 7;
   c.engine.contour.spacing_px = 2.25;
   c.engine.occlusion_downsample = 2;
-  c.grid = ViewpointGrid{2, 3, 0.75, Pivot::Proximal};
-  c.recovery_grid.delta_deg = 6.5;
-  c.motion_model = "constant";
-  c.velocity_damping = 0.3;
-  c.max_score_px = 3.25;
-  c.min_oriented_ratio = 0.3;
-  c.oriented_min_width_px = 12.5;
-  c.alignment = "links";
-  c.start_from_grid = true;
-  c.reacquire = false;
-  c.reacquire_step_deg = 6.5;
-  c.reacquire_max_bend_deg = 40.0;
-  c.reacquire_margin_px = 0.75;
-  c.reacquire_confirm_in_image = 0.8;
-  c.reacquire_check_every = 3;
-  c.chain.iterations = 4;
-  c.chain.edge_search = false;
-  c.chain.search_deg = 25.0;
-  c.align.prior_px = 0.5;
+  c.inlier_px = 7.5;
+  static_cast<ViewpointGrid&>(c.grid) = ViewpointGrid{2, 3, 0.75, Pivot::Proximal};
+  c.grid.recovery.delta_deg = 6.5;
+  c.grid.oriented = true;
+  c.prediction.model = MotionModel::Constant;
+  c.prediction.damping = 0.3;
+  c.states.max_score_px = 3.25;
+  c.states.min_oriented_ratio = 0.3;
+  c.states.oriented_min_width_px = 12.5;
+  c.alignment.method = Alignment::Links;
+  c.alignment.start_from_grid = true;
+  c.reacquire.enabled = false;
+  c.reacquire.step_deg = 6.5;
+  c.reacquire.max_bend_deg = 40.0;
+  c.reacquire.margin_px = 0.75;
+  c.reacquire.confirm_in_image = 0.8;
+  c.reacquire.check_every = 3;
+  c.alignment.chain.iterations = 4;
+  c.alignment.chain.edge_search = false;
+  c.alignment.chain.search_deg = 25.0;
+  c.alignment.links.prior_px = 0.5;
   c.refine.joint_limits = false;
   c.refine.alpha = 2.5;
   c.refine.skip_consistent = false;
-  c.refine_rounds = 2;
-  c.min_tracked_links = 3;
-  c.lost_after_s = 0.25;
+  c.refine.rounds = 2;
+  c.states.min_tracked_links = 3;
+  c.states.lost_after_s = 0.25;
   c.rig.pitch_max_deg = 60.0;
   return c;
 }
@@ -69,17 +72,20 @@ TEST(TrackerConfig, JsonRoundTripKeepsEveryField) {
   EXPECT_EQ(back.grid.A, 2);
   EXPECT_EQ(back.grid.B, 3);
   EXPECT_EQ(back.grid.pivot, Pivot::Proximal);
-  EXPECT_EQ(back.motion_model, "constant");
-  EXPECT_EQ(back.alignment, "links");
-  EXPECT_TRUE(back.start_from_grid);
+  EXPECT_EQ(back.prediction.model, MotionModel::Constant);
+  EXPECT_EQ(back.alignment.method, Alignment::Links);
+  EXPECT_TRUE(back.alignment.start_from_grid);
+  EXPECT_TRUE(back.grid.oriented);
+  EXPECT_DOUBLE_EQ(back.inlier_px, 7.5);
+  EXPECT_DOUBLE_EQ(back.grid.recovery.delta_deg, 6.5);
   EXPECT_FALSE(back.refine.joint_limits);
   EXPECT_DOUBLE_EQ(back.refine.alpha, 2.5);
   EXPECT_FALSE(back.refine.skip_consistent);
   EXPECT_DOUBLE_EQ(back.engine.contour.spacing_px, 2.25);
-  EXPECT_DOUBLE_EQ(back.lost_after_s, 0.25);
+  EXPECT_DOUBLE_EQ(back.states.lost_after_s, 0.25);
   EXPECT_DOUBLE_EQ(back.rig.pitch_max_deg, 60.0);
-  EXPECT_FALSE(back.chain.edge_search);
-  EXPECT_DOUBLE_EQ(back.chain.search_deg, 25.0);
+  EXPECT_FALSE(back.alignment.chain.edge_search);
+  EXPECT_DOUBLE_EQ(back.alignment.chain.search_deg, 25.0);
 }
 
 TEST(TrackerConfig, MissingKeysKeepTheirDefaults) {
@@ -90,7 +96,7 @@ TEST(TrackerConfig, MissingKeysKeepTheirDefaults) {
   EXPECT_DOUBLE_EQ(c.grid.delta_deg, d.grid.delta_deg);
   EXPECT_DOUBLE_EQ(c.refine.beta, 0.5);
   EXPECT_DOUBLE_EQ(c.refine.alpha, d.refine.alpha);
-  EXPECT_EQ(c.motion_model, d.motion_model);
+  EXPECT_EQ(c.prediction.model, d.prediction.model);
   EXPECT_EQ(TrackerConfig::from_json("{}", "empty").to_json(), d.to_json());
 }
 
@@ -111,38 +117,99 @@ TEST(TrackerConfig, UnknownKeyIsNamed) {
 TEST(TrackerConfig, WrongTypeIsNamed) {
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"grid": {"A": "four"}})", "c"), FormatError,
                    "c.grid.A: expected an integer");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"max_score_px": "low"})", "c"), FormatError,
-                   "c.max_score_px: expected a number");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"states": {"max_score_px": "low"}})", "c"), FormatError,
+                   "c.states.max_score_px: expected a number");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"refine": {"joint_limits": 1.5}})", "c"), FormatError,
                    "c.refine.joint_limits: expected true or false");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"motion_model": 3})", "c"), FormatError,
-                   "c.motion_model: expected a string");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"prediction": {"motion_model": 3}})", "c"), FormatError,
+                   "c.prediction.motion_model: expected \"velocity\", \"constant\"");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"edges": 5})", "c"), FormatError, "c.edges: expected an object");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"grid": {"pivot": "tip"}})", "c"), FormatError, "c.grid.pivot");
 }
 
 TEST(TrackerConfig, BadValuesAndFilesAreErrors) {
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"motion_model": "magic"})", "c"), FormatError, "c.motion_model");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"alignment": "both"})", "c"), FormatError, "c.alignment");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"max_score_px": 0})", "c"), FormatError, "c.max_score_px");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_step_deg": 0})", "c"), FormatError, "c.reacquire_step_deg");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_confirm_in_image": 1.5})", "c"), FormatError,
-                   "c.reacquire_confirm_in_image");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_check_every": -1})", "c"), FormatError,
-                   "c.reacquire_check_every");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"oriented_min_width_px": -1})", "c"), FormatError,
-                   "c.oriented_min_width_px");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"prediction": {"motion_model": "magic"}})", "c"), FormatError,
+                   "c.prediction.motion_model");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"alignment": {"method": "Chain"}})", "c"), FormatError,
+                   "c.alignment.method: expected \"chain\", \"links\", \"none\", found \"Chain\"");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"states": {"max_score_px": 0}})", "c"), FormatError,
+                   "c.states.max_score_px");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire": {"step_deg": 0}})", "c"), FormatError,
+                   "c.reacquire.step_deg");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire": {"confirm_in_image": 1.5}})", "c"), FormatError,
+                   "c.reacquire.confirm_in_image");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire": {"check_every": -1}})", "c"), FormatError,
+                   "c.reacquire.check_every");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"states": {"oriented_min_width_px": -1}})", "c"), FormatError,
+                   "c.states.oriented_min_width_px");
   EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"engine": {"occlusion_downsample": 0}})", "c"), FormatError,
                    "c.engine.occlusion_downsample");
-  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"chain": {"search_deg": 0}})", "c"), FormatError,
-                   "c.chain.search_deg");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"alignment": {"chain": {"search_deg": 0}}})", "c"), FormatError,
+                   "c.alignment.chain.search_deg");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"inlier_px": 0})", "c"), FormatError, "c.inlier_px: must be positive");
   EXPECT_THROW_MSG(TrackerConfig::from_json("{\"grid\": ", "c"), FormatError, "c: not valid JSON");
   test::TempDir dir;
   EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("absent.json")), FileError, "absent.json");
-  test::write_text(dir.path("typo.json"), R"({"lost_after": 2})");
-  EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("typo.json")), FormatError, "typo.json.lost_after: unknown key");
+  test::write_text(dir.path("typo.json"), R"({"states": {"lost_after": 2}})");
+  EXPECT_THROW_MSG(TrackerConfig::from_file(dir.path("typo.json")), FormatError,
+                   "typo.json.states.lost_after: unknown key");
   test::write_text(dir.path("good.json"), changed_config().to_json());
   EXPECT_EQ(TrackerConfig::from_file(dir.path("good.json")).to_json(), changed_config().to_json());
+}
+
+// Files of the older flat layout get the key's new place, not "unknown key".
+TEST(TrackerConfig, OldKeysNameTheirNewPlace) {
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"lost_after_s": 2})", "c"), FormatError,
+                   "c.lost_after_s: renamed: this key is now states.lost_after_s");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire_step_deg": 5})", "c"), FormatError,
+                   "now reacquire.step_deg");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"recovery_grid": {"A": 3}})", "c"), FormatError, "now grid.recovery");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"chain": {"iterations": 3}})", "c"), FormatError, "now alignment.chain");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"engine": {"inlier_px": 6}})", "c"), FormatError,
+                   "c.engine.inlier_px: renamed: this key is now inlier_px");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"alignment": "links"})", "c"), FormatError,
+                   "c.alignment: expected an object (the older flat key is now alignment.method)");
+  EXPECT_THROW_MSG(TrackerConfig::from_json(R"({"reacquire": false})", "c"), FormatError, "now reacquire.enabled");
+}
+
+// validate() is public and the Tracker calls it: C++ users get the JSON reader's errors.
+TEST(TrackerConfig, TrackerValidatesItsConfiguration) {
+  std::mt19937 rng(test::test_seed());
+  const Arm arm = test::random_arm(rng, 2);
+  const Camera cam = test::test_camera(160, 120, 150.0);
+  TrackerConfig c;
+  c.validate();
+  c.alignment.method = static_cast<Alignment>(7);
+  EXPECT_THROW_MSG(Tracker(arm, cam, c), FormatError, "TrackerConfig.alignment.method: expected \"chain\"");
+  c = TrackerConfig{};
+  c.reacquire.step_deg = -1;
+  EXPECT_THROW_MSG(c.validate("mine"), FormatError, "mine.reacquire.step_deg: must be in (0, 90]");
+  // A stage's own inlier_px would be ignored by the tracker: an error that names the shared key.
+  c = TrackerConfig{};
+  c.alignment.chain.inlier_px = 5.0;
+  EXPECT_THROW_MSG(Tracker(arm, cam, c), FormatError, "alignment.chain.inlier_px: is TrackerConfig::inlier_px");
+  // The shared value reaches every stage.
+  c = TrackerConfig{};
+  c.inlier_px = 6.5;
+  EXPECT_DOUBLE_EQ(c.engine_params().inlier_px, 6.5);
+  EXPECT_DOUBLE_EQ(c.chain_params().inlier_px, 6.5);
+  EXPECT_DOUBLE_EQ(c.link_params().inlier_px, 6.5);
+  EXPECT_DOUBLE_EQ(c.refine_params().inlier_px, 6.5);
+  EXPECT_EQ(to_string(Alignment::Links), "links");
+}
+
+// Every key is described and named once (tests/python/test_config_docs.py
+// holds the table to the JSON and to docs/configuration.md).
+TEST(TrackerConfig, EveryKeyIsDescribed) {
+  const std::vector<ConfigKey> keys = TrackerConfig::keys();
+  std::set<std::string> seen;
+  for (const ConfigKey& k : keys) {
+    EXPECT_TRUE(seen.insert(k.key).second) << k.key;
+    EXPECT_FALSE(k.description.empty()) << k.key;
+    EXPECT_FALSE(k.default_json.empty()) << k.key;
+    EXPECT_NE(TrackerConfig{}.to_json().find("\"" + k.key.substr(k.key.rfind('.') + 1) + "\""), std::string::npos) << k.key;
+  }
+  EXPECT_TRUE(seen.count("reacquire.step_deg") && seen.count("grid.recovery.A") && seen.count("inlier_px"));
 }
 
 // A chain of random links hanging straight down from the mount, in front of

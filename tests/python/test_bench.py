@@ -63,7 +63,7 @@ def test_bench_track_against_a_baseline_in_turn(sample_dir, tmp_path, capsys):
     re-acquisition turned off takes next to nothing. (With three times, 9 x 9, the ratio was 1.3-1.6 and
     fell to 1.27 under load: the stage's fixed part, the occlusion image, weighs as much as the grid.)"""
     wide = tmp_path / "wide.json"
-    wide.write_text(json.dumps({"grid": {"A": 7, "B": 7}, "reacquire": False}))
+    wide.write_text(json.dumps({"grid": {"A": 7, "B": 7}, "reacquire": {"enabled": False}}))
     r = bench.bench_track(sample_dir, str(wide), runs=2, frames=3, baseline="defaults")
     assert r["baseline"]["config"] == "defaults" and set(r["paired"]) == set(r["stages"])
     assert r["paired"]["match_ms"]["median_ratio"] > 1.3, r["paired"]["match_ms"]
@@ -160,7 +160,7 @@ def test_bench_accuracy_pairs_a_configuration_with_a_baseline(tmp_path, capsys):
     assert "paired against the baseline: +0.0 points" in out and "better on 0, worse on 0 of 2" in out, out
     plain = bench.bench_accuracy(2, 4, 7, cache=cache)
     strict = tmp_path / "strict.json"
-    strict.write_text(json.dumps({"max_score_px": 0.5}))
+    strict.write_text(json.dumps({"states": {"max_score_px": 0.5}}))
     r = bench.bench_accuracy(2, 4, 7, config=str(strict), cache=cache, baseline="defaults")
     assert [row["baseline_success"] for row in r["rows"]] == [row["success"] for row in plain["rows"]]
     d = [row["success"] - row["baseline_success"] for row in r["rows"]]

@@ -241,7 +241,7 @@ def test_a_link_started_off_its_edges_is_found_again(loop_seq):
     start = _swung(seq, 3, -30.0)
     errors = {}
     for on in (True, False):
-        tracker = linktrack.Tracker(seq.arm, seq.camera, {"reacquire": on})
+        tracker = linktrack.Tracker(seq.arm, seq.camera, {"reacquire": {"enabled": on}})
         tracker.reset(start, 0, seq.fps)
         errors[on] = [_link_errors_mm(seq, tracker.step(seq.image(f), seq.camera_poses[f])["poses"], f)[3]
                       for f in range(12)]
@@ -262,7 +262,7 @@ def test_a_link_found_again_re_aims_what_hangs_from_it(loop_seq):
     start = _swung(seq, 4, -40.0, _swung(seq, 3, -30.0))
     errors = {}
     for on in (True, False):
-        tracker = linktrack.Tracker(seq.arm, seq.camera, {"reacquire_descend": on})
+        tracker = linktrack.Tracker(seq.arm, seq.camera, {"reacquire": {"descend": on}})
         tracker.reset(start, 0, seq.fps)
         errors[on] = np.array([_link_errors_mm(seq, tracker.step(seq.image(f), seq.camera_poses[f])["poses"], f)
                                for f in range(7)])
@@ -352,7 +352,7 @@ def _check_vanish_and_recovery(run: dict) -> None:
 def test_arm_vanishes_and_comes_back(plain_pair):
     # At this speed the arm is found again by the chain fit started at the prediction: the same run with
     # grid and recovery_grid A = B = 0 gives the same poses, bit for bit (see the fast variant below).
-    run = _vanish_run(plain_pair, {"lost_after_s": 0.2})
+    run = _vanish_run(plain_pair, {"states": {"lost_after_s": 0.2}})
     _check_vanish_and_recovery(run)
     # Filled links compose their parents' rotations frame after frame: the round-off must not build up
     # (it did, along the chain, until the rotations blew up over a 90-frame sequence).
@@ -369,7 +369,7 @@ def test_oriented_state_test_skips_thin_tubes(plain_pair):
     the prediction: the arm, hardly tracked, drifted with the filling's motion)."""
     tracked, medians = {}, {}
     for width in (None, 0.0):  # the default, then every width
-        cfg = {"lost_after_s": 0.2} if width is None else {"lost_after_s": 0.2, "oriented_min_width_px": width}
+        cfg = {"states": {"lost_after_s": 0.2} if width is None else {"lost_after_s": 0.2, "oriented_min_width_px": width}}
         run = _vanish_run(plain_pair, cfg)
         states = np.array([s["states"] for s in run["steps"]])
         seen = np.r_[0:GAP[0], GAP[1] + 3:len(states)]
@@ -387,7 +387,7 @@ def test_oriented_state_test_skips_thin_tubes(plain_pair):
     "'tracked'. With alignment 'chain' and start_from_grid false (the defaults) the grid's and the recovery "
     "grid's poses are not used at all (tracker.cpp step(): the chain fit starts from `predicted`)"))
 def test_arm_vanishes_and_comes_back_elsewhere(fast_pair):
-    run = _vanish_run(fast_pair, {"lost_after_s": 0.2})
+    run = _vanish_run(fast_pair, {"states": {"lost_after_s": 0.2}})
     _check_vanish_and_recovery(run)
 
 
@@ -397,7 +397,7 @@ def test_arm_vanishes_and_comes_back_elsewhere(fast_pair):
     "'tracked' while the arm is gone (tracker.cpp match(): the acceptance test has no clutter baseline) "
     "and, the arm back, the links stay on the clutter (15-95 mm off, still 'tracked'): recovery never starts"))
 def test_arm_vanishes_over_a_textured_background(textured_pair):
-    run = _vanish_run(textured_pair, {"lost_after_s": 0.2})
+    run = _vanish_run(textured_pair, {"states": {"lost_after_s": 0.2}})
     _check_vanish_and_recovery(run)
 
 
@@ -494,29 +494,32 @@ def test_tracker_config_errors_name_the_key(small_seq, tmp_path):
     with pytest.raises(FileNotFoundError, match="absent.json"):
         linktrack.Tracker(seq.arm, seq.camera, str(tmp_path / "absent.json"))
     path = tmp_path / "c.json"
-    path.write_text('{"grid": {"A": 2, "B": 1}, "lost_after_s": 0.5}')
+    path.write_text('{"grid": {"A": 2, "B": 1}, "states": {"lost_after_s": 0.5}}')
     t = linktrack.Tracker(seq.arm, seq.camera, str(path))
     cfg = json.loads(t.config)
-    assert cfg["grid"]["A"] == 2 and cfg["grid"]["B"] == 1 and cfg["lost_after_s"] == 0.5
+    assert cfg["grid"]["A"] == 2 and cfg["grid"]["B"] == 1 and cfg["states"]["lost_after_s"] == 0.5
     assert cfg["refine"] == json.loads(linktrack.default_tracker_config())["refine"]  # the rest: defaults
 
 
 def test_default_config_is_valid_json_and_round_trips():
     text = linktrack.default_tracker_config()
     cfg = json.loads(text)
-    for key in ("grid", "recovery_grid", "edges", "engine", "refine", "lost_after_s", "min_tracked_links"):
+    for key in ("inlier_px", "grid", "edges", "engine", "prediction", "alignment", "reacquire", "refine", "states"):
         assert key in cfg
+    assert "recovery" in cfg["grid"] and "lost_after_s" in cfg["states"]
     assert linktrack.check_tracker_config(text) == text
     assert linktrack.check_tracker_config(cfg) == text
-    partial = json.loads(linktrack.check_tracker_config({"lost_after_s": 2.0}))
-    assert partial["lost_after_s"] == 2.0 and partial["grid"] == cfg["grid"]
+    partial = json.loads(linktrack.check_tracker_config({"states": {"lost_after_s": 2.0}}))
+    assert partial["states"]["lost_after_s"] == 2.0 and partial["grid"] == cfg["grid"]
+    with pytest.raises(linktrack.Error, match=r"lost_after_s: renamed: this key is now states\.lost_after_s"):
+        linktrack.check_tracker_config({"lost_after_s": 2.0})
 
 
 def test_edges_about_the_arm_track_as_the_whole_image(loop_seq, loop_run):
     """edge_roi (on by default) looks for edges only about the arm's predicted image: inside that
     region the edges are the whole image's, so the tracking is the same (on this sequence, bit for
     bit; the bound leaves room for a decision flipped at the region's border)."""
-    whole = linktrack.track_sequence(loop_seq, config={"edge_roi": False})
+    whole = linktrack.track_sequence(loop_seq, config={"edges": {"roi": False}})
     part = loop_run[0]
     names = whole["sequence"].arm.link_names
     same_state = np.mean([np.array(whole["states"][n]) == np.array(part["states"][n]) for n in names])
@@ -730,10 +733,10 @@ def test_cli_print_config(tmp_path):
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout) == json.loads(linktrack.default_tracker_config())
     cfg = tmp_path / "c.json"
-    cfg.write_text('{"min_tracked_links": 2}')
+    cfg.write_text('{"states": {"min_tracked_links": 2}}')
     p = run_cli("track", "--print-config", "--config", str(cfg))
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["min_tracked_links"] == 2
+    assert json.loads(p.stdout)["states"]["min_tracked_links"] == 2
 
 
 def _bad_input(kind: str, small_seq: str, tmp: str) -> tuple[list, str]:

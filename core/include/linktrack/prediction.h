@@ -19,9 +19,13 @@
 
 namespace linktrack {
 
+// Velocity: a tracked link moves on as it moved (damped), the others keep
+// their joints; Constant: every link keeps its last pose.
+enum class MotionModel { Velocity, Constant };
+
 struct MotionParams {
-  std::string model = "velocity";  // "velocity": extrapolate the last motion; "constant": keep the last pose
-  double damping = 0.7;            // the share of the last motion carried on
+  MotionModel model = MotionModel::Velocity;
+  double damping = 0.7;  // the share of the last motion carried on
 };
 
 // last, previous: every link's world pose at the last two frames;

@@ -47,140 +47,10 @@
 #include "linktrack/rig.h"
 #include "linktrack/sequence.h"
 #include "linktrack/template_engine.h"
+#include "linktrack/tracker_config.h"
 #include "linktrack/viewpoints.h"
 
 namespace linktrack {
-
-// The refinement's budget per frame: a few milliseconds (the evaluations
-// count, not wall-clock time, so results do not depend on the machine's
-// load), spent only where the estimate is inconsistent (RefineParams::skip_consistent).
-inline RefineParams tracker_refine_defaults() {
-  RefineParams p;
-  p.max_evaluations = 60;
-  p.skip_consistent = true;
-  return p;
-}
-
-// Every weight, threshold and grid size of the tracker. JSON round trip:
-// to_json() / TrackerConfig::from_json(); keys missing from a file keep
-// their defaults; unknown keys are an error (a typo would silently change
-// nothing).
-struct TrackerConfig {
-  std::string device;  // "" = default Vulkan device, a device name, or "cpu"
-  EdgeParams edges;  // directions are computed when oriented_grid, reacquire or min_oriented_ratio is on
-  EngineParams engine;
-  // The grid search with oriented matching (engine.orientation_deg): over
-  // texture a template finds edges near every sample, few running along its
-  // contour, and the states' thresholds then judge the oriented inliers. With
-  // re-acquisition it gained +6.0 +- 3.3 and +1.7 +- 1.8 points on two sets
-  // of 16 generated sequences and +2.2 on the sample's spread (bench
-  // spread); the gain is in the judging (a link left on texture stops being
-  // tracked and is searched again: with the plain score judging the oriented
-  // pick it was +1.2 and -1.5). It stays off because at 320x240, where a
-  // tube's true pose fails the orientation test for half its samples, it
-  // left a returning arm 40-100 mm off (test_arm_vanishes_and_comes_back),
-  // and at 640x480 it re-acquired a link started 20-30 degrees off 8 frames later.
-  bool oriented_grid = false;
-  // The per-frame search: 5 x 5 at 3 degrees (the span of 7 x 7 at 2, half
-  // the templates: the chain fit refines below the step, re-acquisition
-  // covers larger errors; 0.8-1.1 points of in-view success lost on 32
-  // generated sequences, 2.3 ms a frame saved on lavapipe).
-  ViewpointGrid grid{2, 2, 3.0, Pivot::MeshCentre};
-  ViewpointGrid recovery_grid{7, 7, 4.0, Pivot::MeshCentre};  // the wider search after losing the arm
-  // Edges only about the arm's predicted image (edge_roi): the box of every
-  // link's predicted mesh box, widened by the longest link's image length
-  // (re-acquisition swings a link about its joint) and edge_roi_margin_px;
-  // the whole image when a link is behind the camera or the arm is out of view.
-  bool edge_roi = true;
-  double edge_roi_margin_px = 24.0;
-  // Prediction (prediction.h): "velocity" extrapolates each tracked link's
-  // last motion (damped) and carries the others' joints with their parents,
-  // "constant" keeps every link's last world pose.
-  std::string motion_model = "velocity";
-  double velocity_damping = 0.7;
-  // A link is tracked when its best template has at least engine.min_inliers
-  // inliers, at least min_inlier_ratio of its samples inliers, and a score
-  // (truncated chamfer, px) of at most max_score_px.
-  double min_inlier_ratio = 0.35;
-  double max_score_px = 4.5;
-  // ... and at least this fraction of its template's samples inside the
-  // image (a link mostly outside it matches whatever edges the rest hits).
-  double min_in_image = 0.5;
-  // ... and, at its fitted pose, at least this fraction of its samples
-  // inliers of the oriented score (engine.orientation_deg, the edges'
-  // directions): over texture nearly every sample is near some edge, few near
-  // one running along its contour, so a link left on texture stops being
-  // tracked and re-acquisition searches it again. The test applies to a link
-  // whose tube is at least oriented_min_width_px wide in the image (its
-  // width: twice the 90th percentile of its vertices' distances from its
-  // axis, over the depth of its axis' midpoint): thinner, the edges'
-  // directions are too rough and true poses fail it (at 320x240, tubes of
-  // 12-18 px, it dropped correct links and a returning arm ended 67 mm off).
-  // 0.5 with the width test at 25 px: +8.2 +- 2.6 and +4.2 +- 2.0 points on
-  // two sets of 16 generated sequences (tubes 18-43 px), the sample's spread
-  // (bench spread) 88.2 % against 85.0; on the demo sequence -1.0 (at 20 px:
-  // the same on the sets, -3.4 on the demo). 0.55 dropped a correct link in
-  // a tenth of the frames of the loop test. 0 turns it off.
-  double min_oriented_ratio = 0.5;
-  double oriented_min_width_px = 25.0;
-  // The grid's best replaces the prediction only when it scores better by
-  // this much (px): on a flat score the prediction is the better guess.
-  double switch_margin_px = 0.05;
-  // Samples hidden by another link at its predicted pose do not count
-  // (depth and label image of the arm rendered each frame).
-  bool occlusion = true;
-  // After the grid search: "chain" fits all links through the kinematic chain
-  // (joint rotations), "links" aligns each tracked link on its own, "none" keeps the grid's poses.
-  std::string alignment = "chain";
-  // Re-acquisition: a link whose pose is only a guess is searched over its
-  // whole joint cone, from its parent's pose: a link that is not tracked
-  // while its parent is (out of view, coming back, or lost on its own), one
-  // matched now about a filled pose (not yet confirmed, below), and, every
-  // reacquire_check_every frames, one tracked link in turn (a link held on
-  // texture by the local fit is found again). The cone's axis directions lie
-  // on rings reacquire_step_deg apart up to the joint's max_bend_deg (at most
-  // reacquire_max_bend_deg: a joint without a limit would cost hundreds of
-  // templates a frame on lavapipe); they are
-  // scored with the oriented score (engine.orientation_deg; texture has edges
-  // near every sample, few along the contour), a sample outside the image
-  // counting as the cone's median. The best template, fitted by the chain
-  // fit, replaces the guess when it beats it by reacquire_margin_px, summed
-  // over the link, its parent and its subtree (and, for a tracked and
-  // confirmed link, when the plain score agrees); the link
-  // is then tracked (if it also sits well by the states' thresholds) and its
-  // motion starts afresh. A link counts as confirmed once it is tracked with
-  // reacquire_confirm_in_image of its template in the image: until then it
-  // is searched every frame. Runs with alignment "chain" (it fits by it).
-  // reacquire_descend: before that fit, each link below the swung one, from
-  // the base outwards, takes the best of its own joint cone from its new
-  // parent that beats being carried along rigidly and does not lie on the
-  // other links' outlines (a link swung back onto its edges still carries a
-  // subtree folded wrong, which loses the trial; a template on another
-  // link's outline scores as well as on its own).
-  bool reacquire = true;
-  bool reacquire_descend = true;
-  double reacquire_step_deg = 7.0;
-  double reacquire_max_bend_deg = 60.0;
-  double reacquire_margin_px = 0.25;
-  double reacquire_confirm_in_image = 0.95;
-  int reacquire_check_every = 1;
-  bool two_starts = true;         // the chain fit also from the last poses; the better fit wins
-  // The chain fit starts from the grid's best rotations of tracked links
-  // (else from the prediction); after a loss of the whole arm it always does,
-  // from the recovery grid's.
-  bool start_from_grid = false;
-  ChainAlignParams chain;
-  AlignParams align;
-  RefineParams refine = tracker_refine_defaults();
-  int refine_rounds = 1;          // contour re-extraction at the refined poses between rounds
-  int min_tracked_links = 1;      // fewer: the whole arm is lost and recovery starts
-  double lost_after_s = 1.0;      // a link filled this long without a tracked neighbour is lost
-  RigParams rig;
-
-  std::string to_json() const;
-  static TrackerConfig from_json(const std::string& text, const std::string& where);
-  static TrackerConfig from_file(const std::string& path);
-};
 
 struct StepTimings {
   double edges_ms = 0, predict_ms = 0, match_ms = 0, align_ms = 0, reacquire_ms = 0, fill_ms = 0, refine_ms = 0, total_ms = 0;
@@ -210,7 +80,7 @@ class Tracker {
   Tracker& operator=(Tracker&&) noexcept;
 
   // T_world_link of every link at the first frame (the known start posture);
-  // fps: the frame rate (for lost_after_s).
+  // fps: the frame rate (for StateConfig::lost_after_s).
   void reset(const std::vector<Pose>& T_world_link, int frame = 0, double fps = 30.0);
   // One frame: the image (BGR or grey, the camera's size) and T_world_camera.
   TrackStep step(const cv::Mat& image, const Pose& T_world_camera);
@@ -241,7 +111,7 @@ class Tracker {
   const Kinematics* kin() const { return arm_.kinematics(); }
   Posture posture_of(const Eigen::VectorXd& q) const;
   Posture predict() const;
-  // Where to look for edges (TrackerConfig::edge_roi).
+  // Where to look for edges (EdgeConfig::roi).
   cv::Rect arm_region(const Pose& T_cam_world, const std::vector<Pose>& T_world_link) const;
   // Scores the grid around each link's prediction; fills best pose/score per link.
   void match(const EdgeResult& edges, const Pose& T_world_cam, const std::vector<Pose>& predicted,
@@ -253,7 +123,7 @@ class Tracker {
   bool sits_well(int l, const Pose& T_world_link, const EdgeResult& edges, const Pose& T_cam_world) const;
   // A template's truncated chamfer score, oriented as the engine's when asked (and the edges have directions).
   ChamferScore chamfer(const std::vector<ContourSample>& samples, const EdgeResult& edges, bool oriented) const;
-  // Re-acquisition (see TrackerConfig::reacquire); marks the links it moved
+  // Re-acquisition (ReacquireConfig); marks the links it moved
   // in `jumped` and `tracked`, and returns how many.
   int reacquire(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
                 Posture& posture, std::vector<bool>& tracked, std::vector<bool>& jumped);
@@ -284,7 +154,7 @@ class Tracker {
   // The chain fit of `poses` on this frame's edges, with the configuration's parameters.
   ChainAlignResult fit_chain(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ,
                              Posture& posture) const;
-  // reacquire_descend: the links below l re-aimed in turn, from the base outwards.
+  // ReacquireConfig::descend: the links below l re-aimed in turn, from the base outwards.
   void descend(const EdgeResult& edges, const Pose& T_world_cam, const OcclusionImage* occ, int l,
                Posture& posture);
 
@@ -303,7 +173,7 @@ class Tracker {
   // filled pose, half out of the image, is not yet confirmed).
   std::vector<bool> confirmed_;
   std::vector<bool> last_tracked_;  // the image gave the link at the last frame (for the prediction)
-  std::vector<double> width_m_;  // per link: the tube's width (see oriented_min_width_px)
+  std::vector<double> width_m_;  // per link: the tube's width (see StateConfig::oriented_min_width_px)
   int frame_ = 0;
   uint64_t images_id_ = 0;  // names each step's images for the engine (uploaded once a frame)
   bool have_previous_ = false;
