@@ -112,7 +112,7 @@ void bind_tracker(py::module_& m) {
       out.append(d);
     }
     return out;
-  }, "Every key of the tracker's configuration, in the JSON's order: dicts of key (dotted path), type, "
+  }, "Every key of the tracker's configuration, by group in the order of the stages: dicts of key (dotted path), type, "
      "default (JSON text), unit and description (what docs/configuration.md is generated from).");
   m.def("check_tracker_config", [](py::object config) { return config_from_object(config).to_json(); },
         py::arg("config"), "Validates a configuration (dict, JSON text or path) and returns it complete, as JSON.");

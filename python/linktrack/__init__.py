@@ -24,6 +24,7 @@ from ._core import (  # noqa: F401
     Tracker,
     default_tracker_config,
     check_tracker_config,
+    tracker_config_keys,
     read_tracking_output,
     read_tum,
     viewpoint_hypotheses,

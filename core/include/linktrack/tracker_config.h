@@ -148,7 +148,7 @@ struct TrackerConfig {
   std::string to_json() const;
   static TrackerConfig from_json(const std::string& text, const std::string& where);
   static TrackerConfig from_file(const std::string& path);
-  // Every key, in the order of to_json(), with its default.
+  // Every key, by group in the order of the stages, with its default.
   static std::vector<ConfigKey> keys();
 };
 
