@@ -7,7 +7,7 @@
 //             than min_segment_px pixels dropped as clutter (texture specks,
 //             noise). Grouping by connectivity rather than line fitting:
 //             the links' contours are curved as often as straight, and
-//             OpenCV's line segment detector took ~28 ms a frame here;
+//             a line segment detector cost several times as much;
 //   distance  the distance transform of the kept edges (pixels, exact
 //             Euclidean), clamped at max_distance_px: what the template
 //             engine scores against;
@@ -57,7 +57,7 @@ struct EdgeParams {
   // Colour images: Canny on the strongest channel's gradient at each pixel
   // rather than on grey (edges between colours of equal brightness).
   bool colour = true;
-  bool directions = false;  // compute `direction` (about 2 ms more at 640x480)
+  bool directions = false;  // compute `direction` (costs time: only when a test needs it)
 };
 
 struct EdgeResult {

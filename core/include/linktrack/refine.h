@@ -71,11 +71,8 @@ struct RefineParams {
   // The optimiser runs only on an inconsistent estimate: a joint (or the
   // mount) open by more than consistent_gap_m, or a bend past its limit.
   // Where the chain is closed and within its limits the patent's terms are
-  // at their minimum, and the image term alone moved the chain fit's links
-  // by nothing worth its cost: in the tracker (whose chain fit closes every
-  // joint) skipping it measured +0.1 +- 0.7 points in view over 64
-  // generated sequences and 96.2 % against 95.8 % on the sample's spread,
-  // for 6 ms of a 33 ms frame.
+  // at their minimum and the image term alone moved the chain fit's links by
+  // nothing worth its cost (docs/measurements.md).
   bool skip_consistent = false;
   double consistent_gap_m = 1e-4;
 };

@@ -41,10 +41,8 @@ struct EngineParams {
   // in front of it by more than this margin.
   double occlusion_margin_m = 0.004;
   // The occlusion image is rendered at 1/occlusion_downsample of the camera's
-  // resolution and enlarged (nearest). 2 renders a quarter of the pixels and
-  // saves about 1 ms a frame on the sample with lavapipe; it is not the
-  // default because it flipped a re-acquisition test case (a link swung
-  // 30 degrees stayed off) while the 16 generated sequences moved by +1.3 ± 2.8 points.
+  // resolution and enlarged (nearest): 2 renders a quarter of the pixels, at
+  // the price of coarser occlusion edges (docs/measurements.md).
   int occlusion_downsample = 1;  // 1 to kMaxOcclusionDownsample
   // Oriented matching (beyond the patent): with an edge-direction image, a
   // sample is an inlier only when its contour runs within this angle of the
