@@ -4,9 +4,10 @@ file(GLOB LINKTRACK_CPP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/
 add_executable(linktrack_tests ${LINKTRACK_CPP_TESTS} cpp/test_util.cpp cpp/engine_fixtures.cpp)
 target_link_libraries(linktrack_tests PRIVATE linktrack::core GTest::gtest_main)
 target_include_directories(linktrack_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
+# The tests make their own inputs (meshes, arms, images) in memory or in a
+# scratch folder; the shared sample comes from LINKTRACK_SHARED_DIR.
 target_compile_definitions(linktrack_tests PRIVATE
-  LINKTRACK_SHARED_DIR="${LINKTRACK_SHARED_DIR}"
-  LINKTRACK_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  LINKTRACK_SHARED_DIR="${LINKTRACK_SHARED_DIR}")
 include(GoogleTest)
 gtest_discover_tests(linktrack_tests DISCOVERY_TIMEOUT 60)
 

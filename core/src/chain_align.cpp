@@ -37,6 +37,9 @@ ChainAlignResult align_chain(const TemplateEngine& engine, const Arm& arm, const
                              const OcclusionImage* occlusion, double occlusion_margin_m, const cv::Mat* edges,
                              const cv::Mat* direction) {
   const int n = arm.num_links();
+  if (static_cast<int>(T_world_link.size()) != n)
+    throw FormatError("align_chain: " + std::to_string(T_world_link.size()) + " poses for an arm of " +
+                      std::to_string(n) + " links");
   const Pose T_cam_world = T_world_cam.inverse();
   const detail::EdgeResiduals residuals(engine.camera(), T_cam_world, D, params, edges, direction, "align_chain");
   ChainAlignResult res;

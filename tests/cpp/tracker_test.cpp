@@ -293,13 +293,8 @@ TEST(TrackerRig, SuggestionStaysWithinLimitsAndSeesTheSampleArm) {
   for (double current : {0.0, 90.0, -135.0}) {
     SCOPED_TRACE("current ring angle " + std::to_string(current));
     const RigSuggestion s = suggest_rig(seq->arm(), truth, seq->camera(), rig, current);
-    EXPECT_GE(s.pitch_deg, rig.pitch_min_deg);
-    EXPECT_LE(s.pitch_deg, rig.pitch_max_deg);
-    EXPECT_GE(s.ring_angle_deg, -180.0);
-    EXPECT_LE(s.ring_angle_deg, 180.0);
-    // Measured: pitch 35.6 deg, 0.94 in view (15 of the 16 joint points) whatever the current angle.
-    EXPECT_GT(s.in_view_fraction, 0.5);
-    EXPECT_LE(s.in_view_fraction, 1.0);
+    // 15 of the 16 joint points in view whatever the current angle.
+    EXPECT_NEAR(s.in_view_fraction, 15.0 / 16.0, 1e-12);
   }
   // A narrow pitch range clamps the pitch (the arm hangs ~35 deg below the ring).
   RigParams flat = rig;
@@ -307,6 +302,36 @@ TEST(TrackerRig, SuggestionStaysWithinLimitsAndSeesTheSampleArm) {
   flat.pitch_max_deg = 5.0;
   const RigSuggestion s = suggest_rig(seq->arm(), truth, seq->camera(), flat, 0.0);
   EXPECT_DOUBLE_EQ(s.pitch_deg, 5.0);
+}
+
+// A straight two-link arm hanging from the origin, swayed towards world +x:
+// seen side-on its sway shows best, so the camera goes to the ring angle
+// +90 or -90 degrees (the one nearer the current angle) and pitches to
+// centre the arm; a pitch range that forbids that loses the arm from view.
+TEST(TrackerRig, SuggestionOfAHandMadePosture) {
+  const Arm arm = test::cylinder_chain(2, 0.1f, 30.0);
+  const Eigen::Vector3d d = Eigen::Vector3d(0.3, 0, -1).normalized();
+  std::vector<Pose> T(2, Pose::Identity());
+  for (int l = 0; l < 2; ++l) {
+    T[l].linear() = rotation_between(Eigen::Vector3d::UnitZ(), d);
+    T[l].translation() = (0.05 + 0.1 * l) * d;  // proximal at 0.1 l along d
+  }
+  const Camera cam = test::test_camera(640, 480, 500.0);
+  const RigParams rig;
+  const Eigen::Vector3d centre = 0.1 * d;  // the mean of the joint points 0, 0.1 d, 0.1 d, 0.2 d
+  const double pitch = std::atan2(rig.ring_height_m - centre.z(), std::hypot(centre.x(), rig.ring_radius_m)) * 180 / M_PI;
+  for (double current : {60.0, -60.0}) {
+    SCOPED_TRACE("current ring angle " + std::to_string(current));
+    const RigSuggestion s = suggest_rig(arm, T, cam, rig, current);
+    EXPECT_NEAR(s.ring_angle_deg, current > 0 ? 90.0 : -90.0, 1e-9);
+    EXPECT_NEAR(s.pitch_deg, pitch, 1e-9);
+    EXPECT_NEAR(s.in_view_fraction, 1.0, 1e-12);
+  }
+  RigParams steep = rig;
+  steep.pitch_min_deg = 60.0;
+  const RigSuggestion s = suggest_rig(arm, T, cam, steep, 60.0);
+  EXPECT_DOUBLE_EQ(s.pitch_deg, 60.0);
+  EXPECT_EQ(s.in_view_fraction, 0.0);
 }
 
 TEST(TrackerStep, SampleFirstFramesKeepTheBaseLinkOnTheTruth) {

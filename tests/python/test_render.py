@@ -133,17 +133,22 @@ def test_bad_inputs_raise_with_clear_messages(camera, cube):
 def test_renderers_in_threads(camera, cube):
     """The GIL is released while rendering: renderers in threads run side by side."""
     poses = pose([0, 0, 1.0], 0.5, 0.5)[None]
-    results = {}
+    results, errors = {}, []
 
     def work(name, device):
-        r = linktrack.Renderer(camera, [cube], device=device)
-        results[name] = [r.render(poses)["label"] for _ in range(3)]
+        try:
+            r = linktrack.Renderer(camera, [cube], device=device)
+            results[name] = [r.render(poses)["label"] for _ in range(3)]
+        except Exception as e:  # a thread's exception is lost unless kept: the test must see it
+            errors.append((name, repr(e)))
 
     threads = [threading.Thread(target=work, args=(n, d)) for n, d in (("a", None), ("b", None), ("c", "cpu"))]
     for t in threads:
         t.start()
     for t in threads:
-        t.join()
+        t.join(timeout=120)
+    assert not any(t.is_alive() for t in threads), "a rendering thread hung"
+    assert errors == [] and set(results) == {"a", "b", "c"}, errors
     for labels in results.values():
         for lab in labels:
             np.testing.assert_array_equal(lab, results["c"][0])
