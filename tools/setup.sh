@@ -9,6 +9,10 @@
 #   tools/setup.sh fuzz [SECONDS [FUZZER...]]
 #                         install clang, then build and run the parsers' fuzzers
 #                         (tools/fuzz.sh, SECONDS each, default 60)
+#   tools/setup.sh install PREFIX
+#                         set up, then install the C++ library, its headers and its
+#                         CMake package under PREFIX (build/cpp) and build and run
+#                         tests/consumer against that install
 #   tools/setup.sh        set up only
 # Set-up installs what is missing and nothing else: Debian packages with
 # apt-get, a virtual environment .venv with tools/requirements.txt from PyPI,
@@ -18,8 +22,9 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
 JOB=${1:-setup}
-case "$JOB" in demo|test|test-sanitize|fuzz|setup) ;;
-  *) echo "usage: tools/setup.sh [demo|test|test-sanitize|fuzz|setup]" >&2; exit 2 ;; esac
+USAGE="usage: tools/setup.sh [demo|test|test-sanitize|fuzz|setup|install PREFIX]"
+case "$JOB" in demo|test|test-sanitize|fuzz|setup) ;; install) [ $# -ge 2 ] || { echo "$USAGE" >&2; exit 2; } ;;
+  *) echo "$USAGE" >&2; exit 2 ;; esac
 
 step() { printf '\n== %s\n' "$*"; }
 
@@ -69,6 +74,28 @@ export CMAKE_GENERATOR=${CMAKE_GENERATOR:-Ninja}
 echo "installed: $(.venv/bin/linktrack devices | head -n 3)"
 
 case "$JOB" in
+  install)
+    # The C++ library, its headers and its CMake package under PREFIX (a
+    # plain CMake build of its own in build/cpp: the Python build installs
+    # the module only), then tests/consumer built against that install.
+    PREFIX=$(mkdir -p "$2" && cd "$2" && pwd)
+    step "building the C++ package in build/cpp"
+    cmake -S . -B build/cpp -DCMAKE_BUILD_TYPE=Release -DLINKTRACK_INSTALL=ON -DLINKTRACK_BUILD_PYTHON=OFF \
+      -DLINKTRACK_BUILD_TESTS=OFF -DLINKTRACK_BUILD_TOOLS=OFF >/dev/null
+    cmake --build build/cpp
+    step "installing into $PREFIX"
+    cmake --install build/cpp --prefix "$PREFIX" >/dev/null
+    step "checking the install: tests/consumer with find_package(linktrack)"
+    cmake -S tests/consumer -B build/consumer -DCMAKE_PREFIX_PATH="$PREFIX" >/dev/null
+    cmake --build build/consumer
+    if [ -f ../shared/data/sample-snake8/sequence.json ]; then
+      build/consumer/readme_example ../shared/data/sample-snake8
+      build/consumer/track_example ../shared/data/sample-snake8 --frames 4 --quiet
+    else
+      build/consumer/track_example --help >/dev/null
+    fi
+    echo "installed: $PREFIX (find_package(linktrack) with -DCMAKE_PREFIX_PATH=$PREFIX)"
+    ;;
   demo)
     step "demo"
     exec .venv/bin/linktrack demo
