@@ -93,7 +93,7 @@ def bench_edges(sequence: str | None = None, frame: int = 0, runs: int = 30, war
             poses = seq.initial_poses
         else:
             poses = {n: gt[n][frame - 1] for n in seq.arm.link_names}
-        region = tracker_region(seq, poses, frame, float(cfg["edge_roi_margin_px"]))
+        region = tracker_region(seq, poses, frame, float(cfg["edges"]["roi_margin_px"]))
         paths = {"tracker region": region, "whole image": None}
         low, high = float(params["canny_low"]), float(params["canny_high"])
         bgr = np.ascontiguousarray(image[..., ::-1]) if image.ndim == 3 else image
@@ -131,7 +131,7 @@ def format_edges(r: dict) -> str:
     lines = [
         f"sequence: {r['sequence']} ({r['source']}), frame {r['frame']}, {W}x{H}",
         f"tracker region: x {x}, y {y}, {w}x{h} ({100 * w * h / (W * H):.0f}% of the image; the tracker's "
-        "edge_roi at this frame's prediction)",
+        "edges.roi at this frame's prediction)",
         "edge parameters (the tracker's defaults, directions on): "
         + ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{k} {v}"
                     for k, v in r["params"].items()),
