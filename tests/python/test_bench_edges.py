@@ -35,7 +35,7 @@ def test_bench_edges_figures(sample_dir):
 def test_the_region_holds_the_arm_and_is_clipped(sample_dir):
     seq = linktrack.Sequence.open(sample_dir)
     cfg = bench_edges._config_dict()
-    x, y, w, h = bench_edges.tracker_region(seq, seq.initial_poses, 0, cfg["edge_roi_margin_px"])
+    x, y, w, h = bench_edges.tracker_region(seq, seq.initial_poses, 0, cfg["edges"]["roi_margin_px"])
     # The links' origins project inside it; a bigger margin never gives a smaller region.
     T_cam_world = np.linalg.inv(seq.camera_poses[0])
     K = np.asarray(seq.camera.K)
@@ -44,7 +44,7 @@ def test_the_region_holds_the_arm_and_is_clipped(sample_dir):
         u, v = (K @ (p / p[2]))[:2]
         if 0 <= u < seq.camera.width and 0 <= v < seq.camera.height:
             assert x <= u <= x + w and y <= v <= y + h, name
-    X, Y, Wd, Hd = bench_edges.tracker_region(seq, seq.initial_poses, 0, cfg["edge_roi_margin_px"] + 40)
+    X, Y, Wd, Hd = bench_edges.tracker_region(seq, seq.initial_poses, 0, cfg["edges"]["roi_margin_px"] + 40)
     assert X <= x and Y <= y and X + Wd >= x + w and Y + Hd >= y + h
     assert X >= 0 and Y >= 0 and X + Wd <= seq.camera.width and Y + Hd <= seq.camera.height
 
