@@ -175,7 +175,7 @@ def test_bench_accuracy_pairs_a_configuration_with_a_baseline(tmp_path, capsys):
 
 
 def test_perturbed_copy_moves_the_geometry_by_rounding_only(sample_dir, tmp_path):
-    from linktrack import spread
+    from linktrack.bench import spread
     import linktrack
     copy = spread.perturbed_copy(sample_dir, 1.3, str(tmp_path / "copy"))
     a, b = linktrack.Sequence.open(sample_dir), linktrack.Sequence.open(copy)
@@ -206,7 +206,7 @@ def test_bench_spread_on_a_short_sequence(tmp_path, capsys):
 def test_spread_lists_the_link_frames_that_fail_alike():
     """bench spread's census: per link, the frames failing in at least so many runs, as ranges, with
     the range of run counts; links in the order of their first frame; frames below the bar left out."""
-    from linktrack.spread import failing_link_frames
+    from linktrack.bench.spread import failing_link_frames
     failures = [{"link": "link7", "frame": 53, "runs": 8}, {"link": "link6", "frame": 52, "runs": 8},
                 {"link": "link6", "frame": 53, "runs": 7}, {"link": "link6", "frame": 55, "runs": 8},
                 {"link": "link7", "frame": 54, "runs": 8}, {"link": "link4", "frame": 37, "runs": 2}]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 import linktrack
-from linktrack import bench_edges, cli
+from linktrack import cli
+from linktrack.bench import edges as bench_edges
 
 
 def test_bench_edges_on_the_sample(sample_dir, capsys):

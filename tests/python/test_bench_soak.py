@@ -6,7 +6,8 @@ import json
 
 import pytest
 
-from linktrack import bench_soak, cli
+from linktrack import cli
+from linktrack.bench import soak as bench_soak
 
 
 def test_soak_on_the_sample_reports_memory_and_latency(sample_dir, tmp_path, capsys):

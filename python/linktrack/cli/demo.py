@@ -12,7 +12,7 @@ import argparse
 import os
 import time
 
-from . import _core
+from .. import _core
 
 DEMO_FRAMES = 120
 DEMO_SEED = 3
@@ -21,14 +21,14 @@ DEMO_SEED = 3
 def _default_out() -> str:
     # The repository root when run from a checkout, else the working directory.
     here = os.path.dirname(os.path.abspath(__file__))
-    for base in (os.getcwd(), os.path.normpath(os.path.join(here, "..", ".."))):
+    for base in (os.getcwd(), os.path.normpath(os.path.join(here, "..", "..", ".."))):
         if os.path.isfile(os.path.join(base, "pyproject.toml")) and os.path.isdir(os.path.join(base, "core")):
             return os.path.join(base, "demo-out")
     return os.path.join(os.getcwd(), "demo-out")
 
 
 def _make_demo_sequence(path: str, quiet: bool) -> None:
-    from . import synth
+    from .. import synth
     synth.generate(path, frames=DEMO_FRAMES, seed=DEMO_SEED, scenario="basic", static_background=True,
                    progress=not quiet)
 
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     track_dir = os.path.join(out, "track")
     overlay = os.path.join(out, "overlay.avi")
     plots_dir = os.path.join(out, "plots")
-    from . import evaluation, plots, tracking
+    from .. import evaluation, plots, tracking
     config = None if args.device is None else {"device": args.device}
     res = tracking.track_sequence(seq_dir, track_dir, config, overlay, quiet=args.quiet, overwrite=True)
     n = len(res["frames"])

@@ -11,7 +11,8 @@ import argparse
 import os
 import sys
 
-from . import _core
+from .. import _core
+from . import bench, bench_edges, bench_soak, demo, evaluate, export_templates, synth, track, track_many
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,8 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--check", action="store_true", help="run a compute shader and check its result")
     d.add_argument("--device", help="device name (or part of it) for --check")
     d.set_defaults(func=_cmd_devices)
-    from . import commands  # sub-commands defined beside their modules
-    commands.register(sub)
+    demo.register(sub)
+    track.register(sub)
+    track_many.register(sub)
+    synth.register(sub)
+    evaluate.register(sub)
+    export_templates.register(sub)
+    bench.register(sub, more=(bench_edges.register, bench_soak.register))
     return p
 
 

@@ -19,25 +19,13 @@ import tempfile
 
 import numpy as np
 
-from . import _core
+from .. import _core
+from ..armgen import write_binary_stl
 
 
 def perturbation_factors(runs: int) -> list[float]:
     """The mesh factors of `runs` copies: 1 (the sequence as given), then 1.1, 1.2, ..."""
     return [1.0] + [round(1.0 + 0.1 * k, 1) for k in range(1, runs)]
-
-
-def _write_binary_stl(path: str, vertices: np.ndarray, triangles: np.ndarray) -> None:
-    v = vertices.astype(np.float32)
-    tri = v[triangles]  # (m, 3, 3)
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-    rec = np.zeros(len(tri), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
-    rec["n"], rec["v"] = n, tri
-    with open(path, "wb") as f:
-        f.write(b"linktrack bench spread".ljust(80, b" "))
-        f.write(np.uint32(len(tri)).tobytes())
-        f.write(rec.tobytes())
 
 
 def perturbed_copy(seq_dir: str, factor: float, out_dir: str) -> str:
@@ -56,7 +44,7 @@ def perturbed_copy(seq_dir: str, factor: float, out_dir: str) -> str:
         link = loaded[entry["name"]]
         mesh_file = os.path.join("meshes", f"{i:02d}.stl")
         # The loaded vertices carry the link's scale already.
-        _write_binary_stl(os.path.join(out_dir, "arm", mesh_file), np.asarray(link.mesh.vertices, float) * factor,
+        write_binary_stl(os.path.join(out_dir, "arm", mesh_file), np.asarray(link.mesh.vertices, float) * factor,
                           np.asarray(link.mesh.triangles))
         entry["mesh"] = mesh_file
         entry["scale"] = 1.0 / factor
@@ -102,7 +90,7 @@ def bench_spread(sequence: str, runs: int = 8, config: str | None = None, baseli
     any run: link, frame, runs, most first; see failing_link_frames), and with a baseline paired
     (mean, std, better, worse).
     """
-    from .bench import _add_row, _configs, _track_and_evaluate
+    from . import _add_row, _configs, _track_and_evaluate
     if runs < 1:
         raise ValueError(f"bench spread: runs must be at least 1, got {runs}")
     if not os.path.isfile(os.path.join(sequence, "sequence.json")):
