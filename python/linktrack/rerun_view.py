@@ -83,7 +83,8 @@ class RerunView:
         self.ground_truth = ground_truth
         cam = tracker.camera
         edges = json.loads(tracker.config).get("edges", {})
-        self.edges = _core.EdgeExtractor(cam, **edges)
+        # roi and roi_margin_px say where the tracker looks; the extractor itself takes the rest.
+        self.edges = _core.EdgeExtractor(cam, **{k: v for k, v in edges.items() if k not in ("roi", "roi_margin_px")})
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("world/camera", rr.Pinhole(image_from_camera=np.asarray(cam.K, float), width=cam.width,
                                            height=cam.height, camera_xyz=rr.ViewCoordinates.RDF), static=True)

@@ -28,7 +28,7 @@ import numpy as np
 
 from . import _core, run_inputs
 from .frame_sources import Frame, SequenceFrames
-from .tracking_writer import TrackingWriter, output_files
+from .tracking_writer import STAGES, TrackingWriter, output_files  # noqa: F401 (STAGES: tracking.STAGES)
 
 
 def _progress(total, desc, quiet):
