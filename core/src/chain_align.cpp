@@ -2,9 +2,6 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
-#include <functional>
-
-#include <opencv2/core/utility.hpp>
 
 #include "fit_residuals.h"
 #include "linktrack/error.h"
