@@ -43,6 +43,7 @@ Buffer::Buffer(const Context& context, size_t bytes) : device_(context.device())
 
 void Buffer::copy_from_cpu(const void* data, size_t bytes, size_t offset) {
   if (offset + bytes > size_) throw DeviceError("Buffer::copy_from_cpu past the end of the buffer");
+  if (bytes == 0) return;  // memcpy's pointers must be valid even for no bytes (an empty vector's data() may be null)
   std::memcpy(static_cast<char*>(mapped_) + offset, data, bytes);
   if (!coherent_) {
     VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE};
@@ -54,6 +55,7 @@ void Buffer::copy_from_cpu(const void* data, size_t bytes, size_t offset) {
 
 void Buffer::copy_to_cpu(void* data, size_t bytes, size_t offset) const {
   if (offset + bytes > size_) throw DeviceError("Buffer::copy_to_cpu past the end of the buffer");
+  if (bytes == 0) return;
   if (!coherent_) {
     VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE};
     r.memory = memory_;
